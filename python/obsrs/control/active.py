@@ -862,12 +862,19 @@ def min_condition_control(
         k = float(kappa(u)[0])
         return float(np.log(k)) if np.isfinite(k) else 1e3
 
-    bounds = None if box is None else [(-b, b) for b in box]
+    # The box |u_j| ≤ b_j is the image of u = b·sin z, so Powell runs unconstrained in z (SciPy's
+    # bounded Powell line search fails on degenerate directions in SciPy 1.17).
+    def to_u(z: np.ndarray) -> np.ndarray:
+        return z if box is None else box * np.sin(z)
+
+    def to_z(u: np.ndarray) -> np.ndarray:
+        return u if box is None else np.arcsin(np.clip(u / box, -1.0, 1.0))
+
     best_u, best = np.zeros(p), obj(np.zeros(p))
     for u0 in x0s:
-        res = minimize(obj, u0, method="Powell", bounds=bounds, options={"xtol": 1e-10})
+        res = minimize(lambda z: obj(to_u(z)), to_z(u0), method="Powell", options={"xtol": 1e-10})
         if res.fun < best - 1e-14:
-            best_u, best = np.asarray(res.x, dtype=float), float(res.fun)
+            best_u, best = np.asarray(to_u(res.x), dtype=float), float(res.fun)
     k = float(kappa(best_u)[0])
     return ConditionControl(best_u, k, k * k, k0, "numeric", box)
 
