@@ -14,6 +14,7 @@ import sympy as sp
 
 from obsrs import Signal, System, lie, linear
 from obsrs.model_library import all_models, hiv_wu, lorenz_x, rossler_y, unicycle_bearing
+from obsrs.robot import local_model
 
 x1, x2, x3, u1, u2 = sp.symbols("x1 x2 x3 u1 u2")
 
@@ -270,70 +271,7 @@ def test_534_oscillatory_feedback_does_not_restore_rank():
 # ------------------------------------------------------------------------------------------------
 
 
-def optic_flow(sensors: int, eps: tuple[float, ...]) -> System:
-    states = ["d1", "th"] + [f"d{i}" for i in range(2, sensors + 1)]
-    f = ["u1*cos(th)/cos(th + e1)", "u2"] + [
-        f"u1*cos(th)/cos(th + e{i})" for i in range(2, sensors + 1)
-    ]
-    h = [f"u1*sin(e{i})/d{i}" for i in range(1, sensors + 1)]
-    params = {f"e{i}": eps[i - 1] for i in range(1, sensors + 1)}
-    return System(states, f, h, inputs="u1 u2", params=params)
-
-
-def test_theorem13_bracket_and_rows_79():
-    S = optic_flow(1, (0.4,))
-    d1, th = S.states
-    e1 = S.param_symbols[0]
-    f1 = S.input_fields[:, 0]
-    f2 = S.input_fields[:, 1]
-    br = lie.lie_bracket(f1, f2, S.states)
-    g0 = sp.cos(th) / sp.cos(th + e1)
-    assert zero(br - sp.Matrix([-sp.diff(g0, th), 0]))  # (7.6)
-    z1 = S.h[0]
-    g2 = -u1 * sp.sin(e1) / d1**2
-    rows = sp.Matrix(
-        [z1, lie.lie_derivative(z1, f1, S.states), (sp.Matrix([z1]).jacobian([d1, th]) * br)[0]]
-    ).jacobian([d1, th])
-    g1 = br[0]
-    expected = sp.Matrix(
-        [
-            [g2, 0],
-            [g0 * sp.diff(g2, d1), g2 * sp.diff(g0, th)],
-            [g1 * sp.diff(g2, d1), g2 * sp.diff(g1, th)],
-        ]
-    )
-    assert zero(rows - expected)  # (7.9)
-
-
-@pytest.mark.parametrize("sensors", [1, 2, 3])
-def test_theorem13_observable_iff_eps_nonzero_and_u1_nonzero(sensors):
-    eps = (0.4, -0.7, 1.2)[:sensors]
-    S = optic_flow(sensors, eps)
-    n = sensors + 1
-    assert lie.generic_rank(S, seed=6).rank == n  # generic eps and inputs
-    assert lie.generic_rank(S, params="values", seed=6).rank == n
-    x = [1.3, 0.2] + [0.8 + 0.3 * i for i in range(sensors - 1)]
-    assert lie.rank_at(S, x, [1.0, 0.0]).rank == n  # u1 != 0, no turning, no bracket
-    assert lie.rank_at(S, x, [1.0, 0.5]).rank == n
-    # u1 = 0: every output vanishes identically, so no bracket can help (the "or [f1, f2] != 0"
-    # alternative of the theorem needs u1 != 0 too, since g2 in (7.8) carries the factor u1)
-    assert lie.rank_at(S, x, [0.0, 0.5]).rank == 0
-    e1 = S.param_symbols[0]
-    for bad in (sp.S.Zero, sp.pi):  # exact: the float pi has sin(pi) = 1.2e-16, rank n
-        Sb = System(
-            S.states,
-            S.f.subs(e1, bad),
-            S.h.subs(e1, bad),
-            inputs=S.inputs,
-            params=dict(list(S.params.items())[1:]),
-        )
-        # d1 then enters only through z1 = 0: with other sensors theta stays observable
-        assert lie.rank_at(Sb, x, [1.0, 0.5]).rank == (n - 1 if sensors > 1 else 0)
-    Sb = optic_flow(sensors, (0.0, *eps[1:]))
-    with pytest.warns(lie.SpecialParametersWarning, match="e1 = 0"):
-        gb = lie.generic_rank(Sb, params="values", seed=6)
-    assert gb.rank == (n - 1 if sensors > 1 else 0)
-    assert gb.generic_params_rank == n  # at generic eps the rank is full again
+# Theorem 13 on the optic-flow model (7.3): tests/test_robot.py (obsrs.robot.local_model).
 
 
 # ------------------------------------------------------------------------------------------------
@@ -544,7 +482,7 @@ def test_accessibility_distribution_32():
     assert acc.rank == 2 and acc.full
     acc528 = lie.accessibility_distribution(sys_528())
     assert acc528.generic_rank(seed=1).rank == 2  # (5.29)
-    of = lie.accessibility_distribution(optic_flow(2, (0.4, -0.7)))
+    of = lie.accessibility_distribution(local_model([0.4, -0.7]))
     # drift-free: (3.2) holds f1, f2 only, rank 2 of 3 (the bracket [f1, f2] is not in (3.2))
     assert of.generic_rank(seed=1).rank == 2 and of.rank == 2 and not of.full
     with pytest.raises(ValueError, match="input"):
@@ -754,7 +692,7 @@ def test_identifiability_verdicts_at_random_and_equal_values(name, value):
 def test_values_mode_is_about_the_values_and_says_when_they_are_special():
     # observability with known parameters: the verdict at the given values, with a warning and
     # the generic-parameter rank when the values lower it
-    S = optic_flow(1, (0.4,))
+    S = local_model(0.4)
     assert lie.generic_rank(S, params="values", seed=1).generic_params_rank is None
     bad = S.with_params(e1=0.0)
     with pytest.warns(lie.SpecialParametersWarning):

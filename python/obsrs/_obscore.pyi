@@ -129,6 +129,13 @@ class Dynamics:
         ``p``, rates ``b`` (3,), ``outputs`` (K,) sensed states (node-major 3·i + c)."""
 
     @staticmethod
+    def optic_flow_robot(
+        walls: NDArray[np.float64], angles: NDArray[np.float64], rotating: bool
+    ) -> Dynamics:
+        """The world-frame optic-flow robot (Ch. 7): ``walls`` (W, 4) as (x0, y0, x1, y1),
+        sensor ``angles`` (S,) (offsets on the rotating mount when ``rotating``)."""
+
+    @staticmethod
     def consensus_agents(
         n: int,
         edges: NDArray[np.int64],
@@ -409,6 +416,13 @@ def controllability_gramian(
     """Empirical controllability Gramian at ``x0`` (n,), averaged over ``eps``. Returns
     ``total`` (n, n) and ``t``; with ``split`` also ``split`` (m, n, n); with ``running`` also
     ``running`` (N, c, n, n), with c = m channels if ``split`` else 1."""
+
+def ray_distances(
+    walls: NDArray[np.float64], poses: NDArray[np.float64], angles: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Ray-cast distances (``obscore::models::robot::distances``): ``walls`` (W, 4), ``poses``
+    (L, 3) (x, y, θ), sensor ``angles`` (S,); returns the distances (L, S) (∞ for no hit) and
+    the walls hit (L, S) (−1 for none)."""
 
 def output_gram(
     model: Dynamics,

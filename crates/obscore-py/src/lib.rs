@@ -56,6 +56,7 @@ fn _obscore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(gramian::output_gram, m)?)?;
     m.add_function(wrap_pyfunction!(gramian::input_fields, m)?)?;
     m.add_function(wrap_pyfunction!(placement::_construct, m)?)?;
+    m.add_function(wrap_pyfunction!(models::ray_distances, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::ukf, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::ekf, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::output_sensitivity, m)?)?;

@@ -12,7 +12,9 @@ use crate::convert::{array2, indices, matrix, slice1, slice2};
 use crate::errors::IntoPy;
 use crate::tape::PyTape;
 use obscore::graph::Graph;
-use obscore::models::{ConsensusAgents, GoodwinNetwork, LinearModel, SisNetwork, TanhNetwork};
+use obscore::models::{
+    ConsensusAgents, GoodwinNetwork, LinearModel, OpticFlowRobot, SisNetwork, TanhNetwork, Walls,
+};
 use obscore::{Dynamics, TapeModel};
 
 /// A model usable by the integrators and Gramians (`obscore::Dynamics`), made by one of the
@@ -261,6 +263,21 @@ impl PyDynamics {
         Ok(PyDynamics::new(Arc::new(m), "consensus_agents", args))
     }
 
+    /// The world-frame optic-flow robot (Ch. 7): walls (W, 4) as (x0, y0, x1, y1), sensor
+    /// angles (S,) (offsets on the rotating mount when `rotating`).
+    #[staticmethod]
+    fn optic_flow_robot<'py>(
+        py: Python<'py>,
+        walls: PyReadonlyArray2<'py, f64>,
+        angles: PyReadonlyArray1<'py, f64>,
+        rotating: bool,
+    ) -> PyResult<PyDynamics> {
+        let w = Walls::new(&slice2(&walls)).py()?;
+        let m = OpticFlowRobot::new(w, slice1(&angles), rotating).py()?;
+        let args = (copy2(py, &walls), copy1(py, &angles), rotating).into_pyobject(py)?;
+        Ok(PyDynamics::new(Arc::new(m), "optic_flow_robot", args))
+    }
+
     /// The name of the constructor that made this model ("from_tapes", "linear", ...).
     #[getter]
     fn kind(&self) -> &'static str {
@@ -307,4 +324,27 @@ impl PyDynamics {
         let ctor = (slf.get_type(), *name, args.bind(py)).into_pyobject(py)?;
         Ok((py.import("obsrs._obscore")?.getattr("_construct")?, ctor))
     }
+}
+
+/// Ray-cast distances (`obscore::models::robot::distances`): walls (W, 4), poses (L, 3),
+/// angles (S,); returns distances (L, S) (∞ for no hit) and wall indices (L, S) (−1 for none).
+#[pyfunction]
+pub fn ray_distances<'py>(
+    py: Python<'py>,
+    walls: PyReadonlyArray2<'py, f64>,
+    poses: PyReadonlyArray2<'py, f64>,
+    angles: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)> {
+    let w = Walls::new(&slice2(&walls)).py()?;
+    let lanes = poses.as_array().nrows();
+    let p = matrix("pose", &poses, lanes, 3)?;
+    let a = slice1(&angles);
+    let s = a.len();
+    let (d, k) = py
+        .detach(|| obscore::models::robot::distances(&w, &p, &a))
+        .py()?;
+    let k = numpy::ndarray::Array2::from_shape_vec((lanes, s), k)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?
+        .into_pyarray(py);
+    Ok((array2(py, d, lanes, s)?, k))
 }

@@ -4,6 +4,7 @@
 mod consensus;
 mod goodwin;
 mod linear;
+pub mod robot;
 mod sensed;
 mod sis;
 mod tanh_network;
@@ -11,6 +12,7 @@ mod tanh_network;
 pub use consensus::ConsensusAgents;
 pub use goodwin::GoodwinNetwork;
 pub use linear::LinearModel;
+pub use robot::{OpticFlowRobot, Walls};
 pub use sis::SisNetwork;
 pub use tanh_network::TanhNetwork;
 
