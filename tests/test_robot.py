@@ -366,3 +366,63 @@ def test_theorem14_on_the_world_frame_model_in_a_square_room():
     # turning sweeps the fixed sensor across the walls too
     r2 = theorem14_world(room, [1.0, 1.2, 0.3], omega_s=(0.0,), u2=0.8)
     assert r2.ranks["omega_s = 0"] == 3
+
+
+# ------------------------------------------------------------------------------------------------
+# The UKF on the world-frame model
+# ------------------------------------------------------------------------------------------------
+
+
+def _tunnel_run(t_final=20.0):
+    eps = [np.pi / 4, -np.pi / 4, 3 * np.pi / 4, -3 * np.pi / 4]
+    law = OpenLoop(0.1, 0.05, 0.0, 0.01, 1.0)
+    run = simulate_robot(
+        World.tunnel(2.0),
+        [0.0, 0.8, 0.01],
+        t_final,
+        0.1,
+        controller=law,
+        sensor_angles=eps,
+        R=1e-2,
+        seed=3,
+    )
+    return eps, run
+
+
+def test_ukf_matches_the_numpy_filter_loop():
+    from obsrs.estimation import ukf
+    from obsrs.robot.reference import ukf_numpy
+
+    eps, run = _tunnel_run()
+    P0 = np.diag([0.25, 0.09, 0.01])
+    rng = np.random.default_rng(0)
+    x0 = run.x[0] + rng.multivariate_normal(np.zeros(3), P0, 3)
+    Z = run.omega[None] + 0.1 * rng.standard_normal((3, *run.omega.shape))
+    f = ukf(run.model, run.t, Z, x0=x0, P0=P0, R=1e-2, u=run.signal(), substeps=2)
+    g = ukf_numpy(run.world, eps, run.t, Z, run.u, x0=x0, P0=P0, R=1e-2 * np.eye(4), substeps=2)
+    np.testing.assert_allclose(f.x, g["x"], atol=1e-7)
+    np.testing.assert_allclose(f.P, g["P"], atol=1e-9)
+
+
+def test_ukf_along_tunnel_error_is_constant_by_translation_invariance():
+    from obsrs.estimation import fisher_information, ukf
+
+    _, run = _tunnel_run()
+    P0 = np.diag([0.25, 0.09, 0.01])
+    a = ukf(run.model, run.t, run.z, x0=run.x[0], P0=P0, R=1e-2, u=run.signal(), substeps=2)
+    for shift in (0.7, -3.0):
+        b = ukf(
+            run.model,
+            run.t,
+            run.z,
+            x0=run.x[0] + [shift, 0.0, 0.0],
+            P0=P0,
+            R=1e-2,
+            u=run.signal(),
+            substeps=2,
+        )
+        # the initial along-tunnel error is carried unchanged: x̂ shifts by exactly the offset
+        np.testing.assert_allclose(b.x - a.x, np.broadcast_to([shift, 0, 0], a.x.shape), atol=1e-7)
+        np.testing.assert_allclose(b.P, a.P, atol=1e-11)
+    fi = fisher_information(run.model, run.x[0], run.t[-1], 0.1, R=1e-2, u=run.signal())
+    assert np.all(fi.F[0] == 0.0) and np.linalg.matrix_rank(fi.F[1:, 1:]) == 2

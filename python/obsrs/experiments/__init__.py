@@ -47,6 +47,7 @@ CHAPTERS = (
     "ch3_active_sensing",
     "ch4_5_feedback",
     "ch6_privacy",
+    "ch7_robot",
     "ch8_epidemic",
     "ch8_goodwin",
 )

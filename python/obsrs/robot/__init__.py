@@ -10,6 +10,9 @@
 - :mod:`obsrs.robot.conflict`: the conflict-resolution laws (7.19) (in the form that steers
   away) and (7.20), open-loop inputs (7.17)–(7.18), :func:`wrap_angle`;
 - :mod:`obsrs.robot.simulate`: :func:`simulate_robot`, closed loop with collisions reported;
+- :mod:`obsrs.robot.drawing`: :func:`~obsrs.robot.drawing.draw_world` for the figures;
+- :mod:`obsrs.robot.reference`: :func:`~obsrs.robot.reference.ukf_numpy`, the filter loop in
+  NumPy (the tests' reference and the benchmark's baseline);
 - :mod:`obsrs.robot.theorems`: the rank checks of Theorems 13 and 14 (imported on use).
 
 The local model drops the turning term d tan(θ + ε)(θ̇ + ε̇) of the exact straight-wall rate
