@@ -46,6 +46,7 @@ __all__ = [
     "CHAPTER",
     "EXPERIMENTS",
     "SENSORS",
+    "initial_errors",
     "conflict",
     "room_paths",
     "sensor_placement",
@@ -72,8 +73,7 @@ def _filter(
 ) -> Any:
     """UKF over ``runs`` noise realisations of ``run``: x̂0 ~ N(x0, P0), fresh noise each run."""
     rng = np.random.default_rng(seed)
-    n = run.model.n_states
-    x0 = run.x[0] + rng.multivariate_normal(np.zeros(n), P0, runs)
+    x0 = run.x[0] + initial_errors(rng, P0, runs)
     if known:
         x0[:, -known:] = run.x[0, -known:]
     Z = run.omega[None] + np.sqrt(R) * rng.standard_normal((runs, *run.omega.shape))
@@ -82,6 +82,29 @@ def _filter(
     return ukf(
         run.model, run.t, Z, x0=x0, P0=P0, R=R, u=run.signal(), truth=truth, substeps=substeps
     )
+
+
+def initial_errors(rng: np.random.Generator, P0: np.ndarray, runs: int) -> np.ndarray:
+    """Draw x̂0 − x0 ~ N(0, P0) (diagonal), each component truncated at ±3σ.
+
+    The truncation keeps every start inside the tunnel or room (a start beyond a wall makes
+    the filter's sigma points meaningless there).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The generator.
+    P0 : ndarray, shape (n, n)
+        The (diagonal) initial covariance.
+    runs : int
+        The number of draws.
+
+    Returns
+    -------
+    ndarray, shape (runs, n)
+    """
+    sd = np.sqrt(np.diag(P0))
+    return np.clip(rng.standard_normal((runs, sd.size)), -3.0, 3.0) * sd
 
 
 def _inside(f: Any, states: list[int]) -> np.ndarray:
@@ -211,7 +234,7 @@ def tunnel(
     dt: float = 0.1,
     runs: int = 20,
     R: float = 1e-2,
-    P0: tuple[float, float, float] = (0.5**2, 0.3**2, 0.1**2),
+    P0: tuple[float, float, float] = (0.5**2, 0.2**2, 0.1**2),
     substeps: int = 2,
     seed: int = 0,
 ) -> list[Claim]:
@@ -291,8 +314,8 @@ def tunnel(
     choice = (
         f"tunnel width {width:g}, sensors {_angles(SENSORS)}, pose0 {list(pose0)}, "
         f"u1 = {forward:g} + 0.05 cos {omega:g}t, u2 = 0.01 sin {omega:g}t, dt = {dt:g}, "
-        f"{t_final:g} s, R = {R:g}, x̂0 ~ N(x0, diag{list(P0)}), no process noise, UKF α = "
-        f"{f.options['alpha']:g}, β = 2, κ = 0, RK4 × {substeps}, {runs} runs"
+        f"{t_final:g} s, R = {R:g}, x̂0 ~ N(x0, diag{list(P0)}) truncated at 3σ, no process "
+        f"noise, UKF α = {f.options['alpha']:g}, β = 2, κ = 0, RK4 × {substeps}, {runs} runs"
     )
     claims.append(
         Claim(
@@ -470,7 +493,8 @@ def conflict(
             f"of {runs} runs × {run.t.size} samples; final rms errors "
             f"{np.sqrt(np.mean(f.error[:, -1] ** 2, axis=0)).round(4).tolist()}",
             bool(np.all(inside >= 0.95)),
-            f"x̂0 ~ N(x0, diag{list(P0)}), no process noise, UKF α = {f.options['alpha']:g}.",
+            f"x̂0 ~ N(x0, diag{list(P0)}) truncated at 3σ, no process noise, UKF α = "
+            f"{f.options['alpha']:g}.",
         )
     )
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
