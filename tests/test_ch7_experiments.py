@@ -37,8 +37,10 @@ def test_conflict_small(tmp_path):
 
 
 def test_room_paths_small(tmp_path):
-    (claim,) = ch7.room_paths(tmp_path, pairs=3)
+    claim, measure = ch7.room_paths(tmp_path, pairs=3)
     assert claim.holds in (True, False) and "of 3" in claim.measured
+    # the dissertation-independent numbers of the κ caveat (spec B4): 30.8, 3.65, 8.6
+    assert all(v in measure.measured for v in ("30.84 at u1 = 0.01", "3.645", "8.603"))
     for f in ("ch7_fig_7_6.png", "ch7_fig_7_7.png"):
         assert (tmp_path / f).stat().st_size > 1000
 

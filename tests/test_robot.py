@@ -426,3 +426,24 @@ def test_ukf_along_tunnel_error_is_constant_by_translation_invariance():
         np.testing.assert_allclose(b.P, a.P, atol=1e-11)
     fi = fisher_information(run.model, run.x[0], run.t[-1], 0.1, R=1e-2, u=run.signal())
     assert np.all(fi.F[0] == 0.0) and np.linalg.matrix_rank(fi.F[1:, 1:]) == 2
+
+
+def test_results_and_handles_pickle():
+    from obsrs import _obscore
+    from obsrs.robot.theorems import theorem13
+
+    _, run = _tunnel_run(2.0)
+    back = pickle.loads(pickle.dumps(run))
+    assert back.model == run.model and np.array_equal(back.z, run.z)
+    assert back.choices["controller"] == run.choices["controller"]
+    h = _obscore.Dynamics.optic_flow_robot(run.world.walls, np.array([0.5, -0.5]), False)
+    h2 = pickle.loads(pickle.dumps(h))
+    assert h2.kind == "optic_flow_robot" and h2.n_outputs == 2
+    r = theorem13(0.4)
+    assert pickle.loads(pickle.dumps(r)).ranks == r.ranks
+
+
+def test_obsrs_robot_is_importable_lazily():
+    import obsrs
+
+    assert obsrs.robot.World is World

@@ -37,6 +37,7 @@ _LAZY = (
     "network",
     "plotting",
     "reduction",
+    "robot",
 )
 
 
@@ -78,6 +79,7 @@ __all__ = [
     "network",
     "plotting",
     "reduction",
+    "robot",
     "simulate",
     "time_grid",
 ]

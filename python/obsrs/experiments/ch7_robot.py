@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from obsrs import lie
 from obsrs.estimation import fisher_information, ukf
 from obsrs.experiments.claims import Claim
 from obsrs.plotting import pyplot, save_figure
@@ -37,6 +38,7 @@ from obsrs.robot import (
     OpticFlowRobot,
     RotatingSensorAvoidance,
     World,
+    local_model,
     simulate_robot,
 )
 from obsrs.robot.drawing import draw_world
@@ -670,6 +672,26 @@ def room_paths(
             f"{_angles(SENSORS)}, pairs uniform in [{lo:g}, {hi:g}]², seed {seed}.",
         )
     ]
+    # κ of the pointwise Lie matrix is not scale-free in u1 (one sensor, local model (7.3))
+    S = local_model(np.pi / 4)
+    kap = {}
+    for v in (0.01, 0.1, 1.0):
+        A = np.asarray(lie.rank_at(S, [1.0, 0.3], [v, 0.0], order=1).matrix, dtype=float)
+        sv = np.linalg.svd(A, compute_uv=False)
+        kap[v] = float(sv[0] / sv[-1])
+    claims.append(
+        Claim(
+            "Figs. 7.6–7.7 (measure): κ = sqrt(λmax/λmin) of the Lie-algebra observability "
+            "matrix compares paths",
+            "a speed-independent measure of the path",
+            "κ of [dz; dL_f z] at d = 1, θ = 0.3, ε = π/4, u2 = 0: "
+            + ", ".join(f"{k:.4g} at u1 = {v:g}" for v, k in kap.items()),
+            None,
+            "Every row carries u1, so κ is infinite where u1 = 0 (twice per period of (7.18)) and "
+            "changes non-monotonically with the speed: a comparison needs a fixed speed and an "
+            "aggregate, stated above.",
+        )
+    )
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
     draw_world(ax, room)
