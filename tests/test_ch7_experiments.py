@@ -46,7 +46,8 @@ def test_room_paths_small(tmp_path):
 
 
 def test_sensor_placement_small(tmp_path):
-    (claim,) = ch7.sensor_placement(tmp_path, poses=12, random_per_count=2)
+    claim, three = ch7.sensor_placement(tmp_path, poses=12, random_per_count=2)
+    assert three.holds and "0% of the poses (2 sensors" in three.measured
     assert claim.holds  # two symmetric sensors per side: full rank everywhere sampled
     assert "1/side (±π/2)" in claim.measured
     assert (tmp_path / "ch7_placement.png").stat().st_size > 1000

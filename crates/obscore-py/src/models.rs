@@ -326,6 +326,9 @@ impl PyDynamics {
     }
 }
 
+/// Distances (L, S) and wall indices (L, S) of [`ray_distances`].
+type Hits<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
+
 /// Ray-cast distances (`obscore::models::robot::distances`): walls (W, 4), poses (L, 3),
 /// angles (S,); returns distances (L, S) (∞ for no hit) and wall indices (L, S) (−1 for none).
 #[pyfunction]
@@ -334,7 +337,7 @@ pub fn ray_distances<'py>(
     walls: PyReadonlyArray2<'py, f64>,
     poses: PyReadonlyArray2<'py, f64>,
     angles: PyReadonlyArray1<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)> {
+) -> PyResult<Hits<'py>> {
     let w = Walls::new(&slice2(&walls)).py()?;
     let lanes = poses.as_array().nrows();
     let p = matrix("pose", &poses, lanes, 3)?;

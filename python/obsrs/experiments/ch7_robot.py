@@ -47,9 +47,10 @@ from obsrs.robot.theorems import theorem13, theorem14_local, theorem14_world
 __all__ = [
     "CHAPTER",
     "EXPERIMENTS",
+    "LMIN_FLOOR",
     "SENSORS",
-    "initial_errors",
     "conflict",
+    "initial_errors",
     "room_paths",
     "sensor_placement",
     "theorems",
@@ -57,6 +58,9 @@ __all__ = [
 ]
 
 CHAPTER = "Chapter 7: the optic-flow robot"
+
+#: The floor of λmin(F) in the placement score (rank-deficient poses score log10 of it).
+LMIN_FLOOR = 1e-6
 
 #: Two symmetric sensors per side (left ε > 0): front ±π/4 and back ±3π/4.
 SENSORS = (np.pi / 4, -np.pi / 4, 3 * np.pi / 4, -3 * np.pi / 4)
@@ -791,14 +795,18 @@ def sensor_placement(
         for pose in P:
             F = fisher_information(model, pose, window, dt, R=R, u=[speed, 0.0]).F
             w = np.linalg.eigvalsh(F)
-            lmin.append(max(w[0], 1e-300))
+            lmin.append(max(w[0], LMIN_FLOOR))
             full.append(w[0] > full_tol * w[-1])
         results[name] = (float(np.median(np.log10(lmin))), float(np.mean(full)))
-    results = {k: (max(v[0], -300.0), v[1]) for k, v in results.items()}
     sym = [k for k in results if "symmetric" in k]
 
     def score(v: tuple[float, float]) -> str:
-        return f"{v[0]:.2f}" if v[0] > -100 else "rank deficient at most poses"
+        floor = np.log10(LMIN_FLOOR)
+        return (
+            f"{v[0]:.2f}"
+            if v[0] > floor
+            else f"{floor:g} (the floor: rank deficient at most poses)"
+        )
 
     two = results["2/side symmetric (±π/4, ±3π/4)"]
     one = results["1/side symmetric (±π/2)"]
@@ -830,7 +838,8 @@ def sensor_placement(
             f"Measure: the Fisher information F of (x, y, θ) (fixed n = 3, comparable across "
             f"sensor counts, unlike the local model's m + 1 states) from {window:g} s of "
             f"straight motion at {speed:g} m/s sampled every {dt:g} s with R = {R:g}; score "
-            f"median over poses of log10 λmin(F); admissible: λmin > {full_tol:g}·λmax at "
+            f"median over poses of log10 λmin(F), λmin floored at {LMIN_FLOOR:g}; admissible: "
+            f"λmin > {full_tol:g}·λmax at "
             f"≥ {100 * admissible:.0f}% of the poses. Room {room_size:g} × {room_size:g}, "
             f"{poses} random poses, {random_per_count} random configurations per count "
             f"(angles uniform in (0.1, π − 0.1) per side), seed {seed}. One sensor per side "
@@ -841,6 +850,42 @@ def sensor_placement(
             "less often.",
         )
     ]
+    # "full position in a rectangular room of known geometry needs at least three sensors":
+    # the rank of the instantaneous distance Jacobian ∂d/∂(x, y, θ) (central differences)
+    inst = {}
+    for name, eps in (
+        ("2 sensors (±π/2)", (np.pi / 2, -np.pi / 2)),
+        ("3 sensors", SENSORS[:3]),
+        ("4 sensors", SENSORS),
+    ):
+        ranks = []
+        for pose in P:
+            h = 1e-6
+            J = np.column_stack(
+                [
+                    (room.distances(pose + h * e, eps) - room.distances(pose - h * e, eps))
+                    / (2 * h)
+                    for e in np.eye(3)
+                ]
+            )
+            sv = np.linalg.svd(J, compute_uv=False)
+            ranks.append(int(np.sum(sv > 1e-6 * sv[0])))
+        inst[name] = float(np.mean(np.array(ranks) == 3))
+    claims.append(
+        Claim(
+            "Section 7.3: full position in a rectangular room of known geometry needs at least "
+            "three sensors",
+            "≥ 3 sensors for (x, y, θ) from one set of distances",
+            "instantaneous ∂d/∂(x, y, θ) of rank 3 at: "
+            + ", ".join(f"{100 * v:.0f}% of the poses ({k})" for k, v in inst.items()),
+            inst["2 sensors (±π/2)"] == 0.0 and inst["3 sensors"] > 0.5,
+            "Read as fixing (x, y, θ) from the distances of one instant (m rows give rank ≤ m: "
+            "necessary trivially); three sensors suffice where their rays meet two "
+            "non-parallel walls. With motion, the optic flow over a window carries more: see "
+            "the Monte Carlo above (the distances themselves are not measured, Ω = u1 sin ε/d "
+            f"is). Sensors {_angles(SENSORS[:3])} for three; the same {poses} poses.",
+        )
+    )
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for m, c in ((1, "C0"), (2, "C1"), (3, "C2")):

@@ -115,6 +115,7 @@ pub struct OpticFlowRobot {
     walls: Walls,
     angles: Vec<f64>,
     sin_angles: Vec<f64>,
+    cos_angles: Vec<f64>,
     rotating: bool,
 }
 
@@ -145,10 +146,12 @@ impl OpticFlowRobot {
             }
         }
         let sin_angles = angles.iter().map(|e| e.sin()).collect();
+        let cos_angles = angles.iter().map(|e| e.cos()).collect();
         Ok(OpticFlowRobot {
             walls,
             angles,
             sin_angles,
+            cos_angles,
             rotating,
         })
     }
@@ -182,17 +185,24 @@ impl Dynamics for OpticFlowRobot {
         for l in 0..lanes {
             let (px, py, th) = (x[l], x[lanes + l], x[2 * lanes + l]);
             let base = if self.rotating { x[3 * lanes + l] } else { 0.0 };
+            // one sin_cos per lane: the ray directions θ + base + ε_i by the addition formulas
+            let (sb, cb) = (th + base).sin_cos();
+            let (se0, ce0) = if self.rotating {
+                base.sin_cos()
+            } else {
+                (0.0, 1.0)
+            };
             let u1 = u[l];
-            for (i, &e) in self.angles.iter().enumerate() {
-                let eps = base + e;
-                let (sn, cs) = (th + eps).sin_cos();
+            for (i, (&se, &ce)) in self.sin_angles.iter().zip(&self.cos_angles).enumerate() {
+                let (sn, cs) = (sb * ce + cb * se, cb * ce - sb * se);
                 let (d, _) = self.walls.cast(px, py, cs, sn);
-                let se = if self.rotating {
-                    eps.sin()
+                // sin of the sensor angle from the heading: base + ε_i when rotating
+                let s_eps = if self.rotating {
+                    se0 * ce + ce0 * se
                 } else {
-                    self.sin_angles[i]
+                    se
                 };
-                y[i * lanes + l] = if d.is_finite() { u1 * se / d } else { 0.0 };
+                y[i * lanes + l] = if d.is_finite() { u1 * s_eps / d } else { 0.0 };
             }
         }
     }
