@@ -55,16 +55,17 @@ def main() -> None:
     Rm = 1e-2 * np.eye(len(SENSORS))
     print(f"UKF of the tunnel: {runs} runs × {run.t.size} measurements, n = 3, 4 sensors")
     print(f"load before: {os.getloadavg()}, cpus: {os.cpu_count()}")
-    t_rs = np.inf
+    t_rs, c_rs = np.inf, np.inf
     for _ in range(args.repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         f = ukf(run.model, run.t, Z, x0=x0, P0=P0, R=1e-2, u=run.signal(), substeps=2)
         t_rs = min(t_rs, time.perf_counter() - t0)
-    t0 = time.perf_counter()
+        c_rs = min(c_rs, time.process_time() - c0)
+    t0, c0 = time.perf_counter(), time.process_time()
     g = ukf_numpy(world, SENSORS, run.t, Z, run.u, x0=x0, P0=P0, R=Rm, substeps=2)
-    t_vec = time.perf_counter() - t0
+    t_vec, c_vec = time.perf_counter() - t0, time.process_time() - c0
     k = min(args.loop_runs, runs)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     loop = [
         ukf_numpy(
             world, SENSORS, run.t, Z[b : b + 1], run.u, x0=x0[b : b + 1], P0=P0, R=Rm, substeps=2
@@ -72,12 +73,20 @@ def main() -> None:
         for b in range(k)
     ]
     t_loop = (time.perf_counter() - t0) * runs / k
+    c_loop = (time.process_time() - c0) * runs / k
     d_vec = np.abs(f.x - g["x"])
     d_loop = float(np.max(np.abs(f.x[:k] - np.array(loop))))
-    print(f"obsrs (Rust)        {t_rs:9.3f} s  (best of {args.repeats}; one call)")
-    print(f"NumPy, vectorised   {t_vec:9.3f} s  ratio {t_vec / t_rs:6.1f}×")
-    scaled = "" if k == runs else f" (measured on {k} runs, scaled to {runs})"
-    print(f"NumPy, per run      {t_loop:9.3f} s  ratio {t_loop / t_rs:6.1f}×{scaled}")
+    print("                     wall [s]  ratio   CPU [s]  ratio  (CPU: all threads; steadier")
+    print("                                                          on a loaded machine)")
+    print(f"obsrs (Rust)        {t_rs:9.3f}         {c_rs:8.3f}         (best of {args.repeats})")
+    print(
+        f"NumPy, vectorised   {t_vec:9.3f} {t_vec / t_rs:6.1f}×  {c_vec:8.3f} {c_vec / c_rs:6.1f}×"
+    )
+    scaled = "" if k == runs else f"  (measured on {k} runs, scaled to {runs})"
+    print(
+        f"NumPy, per run      {t_loop:9.3f} {t_loop / t_rs:6.1f}×  {c_loop:8.3f} "
+        f"{c_loop / c_rs:6.1f}×{scaled}"
+    )
     print("target ≥ 20× against the NumPy filter loop")
     print(
         f"max |x_rust − x_numpy|: median over runs {np.median(d_vec.max(axis=(1, 2))):.1e}, "

@@ -16,6 +16,8 @@ const PARALLEL: f64 = 1e-12;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Walls {
     segs: Vec<[f64; 4]>,
+    /// per wall: the direction (x1 − x0, y1 − y0) and the parallel threshold PARALLEL·|e|
+    dirs: Vec<[f64; 3]>,
 }
 
 impl Walls {
@@ -44,7 +46,14 @@ impl Walls {
                 ));
             }
         }
-        Ok(Walls { segs })
+        let dirs = segs
+            .iter()
+            .map(|s| {
+                let (ex, ey) = (s[2] - s[0], s[3] - s[1]);
+                [ex, ey, PARALLEL * ex.hypot(ey)]
+            })
+            .collect();
+        Ok(Walls { segs, dirs })
     }
 
     /// The number of walls.
@@ -63,10 +72,10 @@ impl Walls {
     pub fn cast(&self, px: f64, py: f64, cx: f64, cy: f64) -> (f64, Option<usize>) {
         let mut best = f64::INFINITY;
         let mut which = None;
-        for (k, s) in self.segs.iter().enumerate() {
-            let (ex, ey) = (s[2] - s[0], s[3] - s[1]);
+        for (k, (s, e)) in self.segs.iter().zip(&self.dirs).enumerate() {
+            let (ex, ey) = (e[0], e[1]);
             let den = cx * ey - cy * ex; // r × e
-            if den.abs() <= PARALLEL * ex.hypot(ey) {
+            if den.abs() <= e[2] {
                 continue;
             }
             let (ax, ay) = (s[0] - px, s[1] - py);
