@@ -31,6 +31,7 @@ import numpy as np
 from obsrs import lie
 from obsrs.estimation import fisher_information, ukf
 from obsrs.experiments.claims import Claim
+from obsrs.inputs import Signal
 from obsrs.plotting import pyplot, save_figure
 from obsrs.robot import (
     FixedSensorAvoidance,
@@ -576,10 +577,7 @@ def conflict(
 
 
 def _kappa(model: OpticFlowRobot, pose: np.ndarray, law: OpenLoop, T: float, dt: float) -> float:
-    u = [0.0, 0.0]  # replaced by the signal below
     ts = np.arange(int(round(T / dt)) + 1) * dt
-    from obsrs.inputs import Signal
-
     u = Signal(ts, law.at(ts), hold="zoh")
     F = fisher_information(model, pose, ts[-1], dt, R=1.0, u=u).F
     s = np.linalg.svd(F, compute_uv=False)
@@ -643,16 +641,19 @@ def room_paths(
         p_o = np.array([*a, heading - amp / omega])
         k_s = _kappa(model, p_s, straight, T, dt)
         k_o = _kappa(model, p_o, osc, T, dt)
+        # (7.18) as printed: u1 = 0.1 cos ωt (zero mean, it does not reach the goal)
+        k_p = _kappa(model, p_o, OpenLoop(0.0, 0.1, 0.0, amp, omega), T, dt)
         rs = simulate_robot(
             room, list(p_s), T, dt, controller=straight, sensor_angles=SENSORS, radius=0.0
         )
         ro = simulate_robot(
             room, list(p_o), T, dt, controller=osc, sensor_angles=SENSORS, radius=0.0
         )
-        rows.append((k_s, k_o, float(np.hypot(*(ro.x[-1, :2] - b)))))
+        rows.append((k_s, k_o, float(np.hypot(*(ro.x[-1, :2] - b))), k_p))
         paths.append((a, b, rs, ro))
     ks = np.array([r[0] for r in rows])
     ko = np.array([r[1] for r in rows])
+    kp = np.array([r[3] for r in rows])
     wins = int(np.sum(ks > ko))
     claims = [
         Claim(
@@ -662,7 +663,9 @@ def room_paths(
             f"{wins} of {pairs}; median κ {np.median(ks):.3g} (straight) against "
             f"{np.median(ko):.3g} (oscillatory); ratios "
             f"{np.round(ks / ko, 2).tolist()}; oscillatory paths end "
-            f"{np.median([r[2] for r in rows]):.2f} m (median) from the goal",
+            f"{np.median([r[2] for r in rows]):.2f} m (median) from the goal. With (7.18) as "
+            f"printed (zero-mean u1, same duration): κ_straight > κ_printed in "
+            f"{int(np.sum(ks > kp))} of {pairs}, median κ_printed {np.median(kp):.3g}",
             wins == pairs,
             "Not reproduced with these choices: the comparison is decided by the choices the "
             "text leaves open (speeds, aggregate, sensors). "
