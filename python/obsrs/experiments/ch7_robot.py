@@ -309,6 +309,39 @@ def tunnel(
             f"mean heading. The experiment adds a forward speed: u1 = {forward:g} + 0.05 cos ωt.",
         )
     )
+    # the bracket drift of (7.17) and (7.18) for several ω, in free space, against A·J1(B/ω)
+    free = World([[1e5, -1.0, 1e5, 1.0]])
+    rows, worst = [], 0.0
+    for name, a_, b_ in (("(7.17)", A, Bu), ("(7.18)", 0.1, np.pi / 8)):
+        got = []
+        for w in (0.5, 1.0, 2.0):
+            per = 2 * np.pi / w
+            r = simulate_robot(
+                free,
+                [0.0, 0.0, 0.0],
+                10 * per,
+                per / 400,
+                controller=OpenLoop(0.0, a_, 0.0, b_, w),
+                sensor_angles=SENSORS,
+            )
+            v = float(np.hypot(*(r.x[-1, :2] - r.x[0, :2]))) / r.t[-1]
+            ref = a_ * j1(b_ / w)
+            worst = max(worst, abs(v / ref - 1))
+            got.append(f"{v:.4g} ({ref:.4g})")
+        rows.append(f"{name}: " + ", ".join(got))
+    claims.append(
+        Claim(
+            "Section 7.2 (the bracket motion): sinusoidal u1, u2 move the robot on average",
+            "net drift of speed A·J1(B/ω) for u1 = A cos ωt, u2 = B sin ωt (Bessel formula)",
+            "drift speed (formula) at ω = 0.5, 1, 2: "
+            + "; ".join(rows)
+            + f"; largest relative deviation {worst:.1e}",
+            bool(worst < 1e-3),
+            "Ten periods, exact unicycle steps of a 400th of a period, from θ = 0. The drift is "
+            "at −90° to the mean heading θ0 + B/ω, so (7.17) as printed moves the robot across "
+            "the tunnel, not along it.",
+        )
+    )
     law = OpenLoop(forward, A, 0.0, Bu, omega)
     run = simulate_robot(
         world, list(pose0), t_final, dt, controller=law, sensor_angles=SENSORS, R=R, seed=seed
