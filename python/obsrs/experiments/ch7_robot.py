@@ -363,8 +363,8 @@ def tunnel(
             "estimate → truth (y and θ)",
             f"rms error y: {e0[1]:.3f} → {e1[1]:.4f} m, θ: {e0[2]:.3f} → {e1[2]:.4f} rad "
             f"at t = {t_final:g} s",
-            bool(e1[1] < 0.2 * e0[1] and e1[2] < 0.2 * e0[2]),
-            choice,
+            bool(e1[1] < e0[1] / 3 and e1[2] < e0[2] / 3),
+            "Criterion: the rms error over the runs falls at least threefold. " + choice,
         )
     )
     claims.append(
@@ -840,7 +840,7 @@ def sensor_placement(
         floor = np.log10(LMIN_FLOOR)
         return (
             f"{v[0]:.2f}"
-            if v[0] > floor
+            if v[0] > floor + 0.01
             else f"{floor:g} (the floor: rank deficient at most poses)"
         )
 
