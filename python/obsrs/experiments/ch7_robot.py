@@ -458,6 +458,7 @@ def conflict(
     R: float = 1e-2,
     P0: tuple[float, float, float] = (0.2**2, 0.2**2, 0.1**2),
     substeps: int = 1,
+    starts: int = 10,
     seed: int = 0,
 ) -> list[Claim]:
     """Figs. 7.8–7.10: conflict resolution with fixed sensors (room) and a rotating one (corridor).
@@ -490,6 +491,8 @@ def conflict(
         The initial variances of (x, y, θ) (the rotating sensor's angle is known).
     substeps : int, optional
         RK4 steps per interval in the filter.
+    starts : int, optional
+        Further random starting poses of the room law (robustness; no filter).
     seed : int, optional
         The seed.
 
@@ -535,6 +538,29 @@ def conflict(
             bool(np.all(inside >= 0.95)),
             f"x̂0 ~ N(x0, diag{list(P0)}) truncated at 3σ, no process noise, UKF α = "
             f"{f.options['alpha']:g}.",
+        )
+    )
+    # the same law from random starts (seeds not used when the gains were chosen)
+    srng = np.random.default_rng(seed + 100)
+    contacts, clear = 0, []
+    for j in range(starts):
+        p0 = [*srng.uniform(0.2 * room_size, 0.8 * room_size, 2), srng.uniform(-np.pi, np.pi)]
+        r = simulate_robot(
+            room, p0, t_final, dt, controller=law, sensor_angles=SENSORS, R=R, seed=seed + 100 + j
+        )
+        contacts += r.collision is not None
+        clear.append(r.min_clearance)
+    claims.append(
+        Claim(
+            "Fig. 7.8 (robustness): (7.19) avoids the walls from other starting poses",
+            "no wall contact",
+            f"{contacts} contacts in {starts} random starts; smallest clearance "
+            f"{min(clear):.3f} m, median {np.median(clear):.3f} m",
+            contacts == 0,
+            f"Starts uniform in [{0.2 * room_size:g}, {0.8 * room_size:g}]², heading uniform, "
+            f"{t_final:g} s each, the gains above (chosen on other seeds). Walls straight ahead "
+            "give Ω ≈ 0 (sin ε → 0 for ε → 0): only the oscillation k3 sin ωt and the front "
+            "sensors at ±π/4 break a head-on approach.",
         )
     )
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
