@@ -1,10 +1,14 @@
-//! Branch-free `exp`, `expm1` and `tanh` over slices, written so that the compiler vectorises
-//! them (libm's scalar calls cost 8–10 ns each and dominate tanh networks).
+//! Branch-free `exp`, `expm1`, `tanh`, `sin` and `cos` over slices, written so that the compiler
+//! vectorises them (libm's scalar calls cost 8–20 ns each and dominate tanh networks and
+//! unicycles).
 //!
 //! exp: Cody–Waite reduction y = k·ln2 + r with |r| ≤ ln2/2, a degree-13 Taylor polynomial for
 //! e^r − 1 (truncation below 2⁻⁵⁶ relative), and 2^k applied in two halves so that subnormal
 //! results come out right. tanh(x) = e/(e + 2) with e = expm1(2|x|), which has no cancellation
-//! for small |x|. Measured errors against libm are in the tests (a few ulp).
+//! for small |x|. sin/cos: x = k·π/2 + r with π/2 in three 33-bit parts (k·part exact for
+//! |k| < 2^20), fdlibm's kernels `__kernel_sin`/`__kernel_cos` on |r| ≤ π/4, the quadrant k mod 4
+//! chosen by arithmetic; |x| > [`TRIG_LIMIT`] and non-finite x go to libm in a second pass.
+//! Measured errors against libm are in the tests (a few ulp).
 
 const LOG2E: f64 = std::f64::consts::LOG2_E;
 // ln 2 split so that k·LN2_HI is exact for |k| < 2^11
@@ -121,6 +125,137 @@ pub fn tanh_impl<const F: bool>(x: f64) -> f64 {
     }
 }
 
+/// |x| up to which the vectorised sin/cos reduce accurately (x = k·π/2 + r with |k| < 2^19).
+pub const TRIG_LIMIT: f64 = 823_549.6;
+const INV_PIO2: f64 = f64::from_bits(0x3fe4_5f30_6dc9_c883);
+// π/2 = PIO2_1 + PIO2_2 + PIO2_3 + O(2^-119): two 33-bit parts (k·part exact) and the double
+// nearest the rest (fdlibm e_rem_pio2.c's pio2_1, pio2_2, pio2_2t)
+const PIO2_1: f64 = f64::from_bits(0x3ff9_21fb_5440_0000);
+const PIO2_2: f64 = f64::from_bits(0x3dd0_b461_1a60_0000);
+const PIO2_3: f64 = f64::from_bits(0x3ba3_198a_2e03_7073);
+
+/// (sin r, cos r) for |r| ≤ π/4: fdlibm's `__kernel_sin` and `__kernel_cos` (tail y = 0),
+/// minimax polynomials with errors below 2^-58.
+#[inline(always)]
+fn sin_cos_reduced<const F: bool>(r: f64) -> (f64, f64) {
+    // fdlibm's coefficients, bit for bit
+    const S: [f64; 6] = [
+        f64::from_bits(0xbfc5_5555_5555_5549),
+        f64::from_bits(0x3f81_1111_1110_f8a6),
+        f64::from_bits(0xbf2a_01a0_19c1_61d5),
+        f64::from_bits(0x3ec7_1de3_57b1_fe7d),
+        f64::from_bits(0xbe5a_e5e6_8a2b_9ceb),
+        f64::from_bits(0x3de5_d93a_5acf_d57c),
+    ];
+    const C: [f64; 6] = [
+        f64::from_bits(0x3fa5_5555_5555_554c),
+        f64::from_bits(0xbf56_c16c_16c1_5177),
+        f64::from_bits(0x3efa_01a0_19cb_1590),
+        f64::from_bits(0xbe92_7e4f_809c_52ad),
+        f64::from_bits(0x3e21_ee9e_bdb4_b1c4),
+        f64::from_bits(0xbda8_fae9_be88_38d4),
+    ];
+    let z = r * r;
+    let ps = madd::<F>(
+        z,
+        madd::<F>(z, madd::<F>(z, madd::<F>(z, S[5], S[4]), S[3]), S[2]),
+        S[1],
+    );
+    let sin = madd::<F>(r * z, madd::<F>(z, ps, S[0]), r);
+    let pc = madd::<F>(
+        z,
+        madd::<F>(
+            z,
+            madd::<F>(z, madd::<F>(z, madd::<F>(z, C[5], C[4]), C[3]), C[2]),
+            C[1],
+        ),
+        C[0],
+    );
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let cos = w + (((1.0 - w) - hz) + z * (z * pc));
+    (sin, cos)
+}
+
+/// (sin x, cos x) for |x| ≤ [`TRIG_LIMIT`], branch-free (outside it the value is meaningless:
+/// the slice functions redo those lanes with libm).
+#[inline(always)]
+pub fn sin_cos_impl<const F: bool>(x: f64) -> (f64, f64) {
+    let t = x * INV_PIO2 + ROUND;
+    let kf = t - ROUND;
+    let k = (t.to_bits() as i64).wrapping_sub(ROUND.to_bits() as i64);
+    let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3;
+    let (s, c) = sin_cos_reduced::<F>(r);
+    // quadrant q = k mod 4: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s)
+    let odd = (k & 1) != 0;
+    let (s1, c1) = if odd { (c, s) } else { (s, c) };
+    let sin_neg = (k & 2) != 0;
+    let cos_neg = ((k + 1) & 2) != 0;
+    (
+        if sin_neg { -s1 } else { s1 },
+        if cos_neg { -c1 } else { c1 },
+    )
+}
+
+/// sin x and cos x for |x| ≤ [`TRIG_LIMIT`], with plain multiply-adds.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() <= TRIG_LIMIT {
+        sin_cos_impl::<false>(x)
+    } else {
+        x.sin_cos()
+    }
+}
+
+/// Lanes the vectorised trig cannot reduce (|x| > [`TRIG_LIMIT`], ±∞, NaN) get libm's value.
+#[inline(always)]
+fn trig_fixup(src: &[f64], mut f: impl FnMut(usize, f64)) {
+    for (i, &x) in src.iter().enumerate() {
+        // NaN fails the comparison too
+        if x.abs().partial_cmp(&TRIG_LIMIT) != Some(std::cmp::Ordering::Less) {
+            f(i, x);
+        }
+    }
+}
+
+/// dst[i] = sin(src[i]); `F` selects fused multiply-adds.
+#[inline(always)]
+pub fn sin_into<const F: bool>(dst: &mut [f64], src: &[f64]) {
+    map(dst, src, |x| sin_cos_impl::<F>(x).0);
+    trig_fixup(src, |i, x| dst[i] = x.sin());
+}
+
+/// dst[i] = cos(src[i]); `F` selects fused multiply-adds.
+#[inline(always)]
+pub fn cos_into<const F: bool>(dst: &mut [f64], src: &[f64]) {
+    map(dst, src, |x| sin_cos_impl::<F>(x).1);
+    trig_fixup(src, |i, x| dst[i] = x.cos());
+}
+
+/// sin[i], cos[i] = sin(src[i]), cos(src[i]); `F` selects fused multiply-adds.
+#[inline(always)]
+pub fn sin_cos_into<const F: bool>(sin: &mut [f64], cos: &mut [f64], src: &[f64]) {
+    for ((s, c), &x) in sin.iter_mut().zip(cos.iter_mut()).zip(src) {
+        (*s, *c) = sin_cos_impl::<F>(x);
+    }
+    trig_fixup(src, |i, x| (sin[i], cos[i]) = x.sin_cos());
+}
+
+/// The (sin, cos) of a slice, vectorised for AVX2 + FMA when the CPU has them.
+pub fn sin_cos_slice(sin: &mut [f64], cos: &mut [f64], src: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2_fma() {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn fused(sin: &mut [f64], cos: &mut [f64], src: &[f64]) {
+            sin_cos_into::<true>(sin, cos, src)
+        }
+        // SAFETY: the CPU has AVX2 and FMA.
+        unsafe { fused(sin, cos, src) };
+        return;
+    }
+    sin_cos_into::<false>(sin, cos, src)
+}
+
 /// True when the CPU has AVX2 and FMA (the hot loops have a version compiled for them).
 #[cfg(target_arch = "x86_64")]
 #[inline]
@@ -199,6 +334,92 @@ mod tests {
         // subnormal results
         let s = exp(-740.0);
         assert!((s - (-740.0f64).exp()).abs() <= 2.0 * 4.9e-324, "{s}");
+    }
+
+    /// Error in ulp of the larger of |value| and 2^-60 (sin near its zeros is compared in
+    /// absolute terms there).
+    fn trig_err(a: f64, b: f64) -> f64 {
+        let scale = f64::EPSILON * b.abs().max(1.0 / (1u64 << 60) as f64);
+        (a - b).abs() / scale
+    }
+
+    #[test]
+    fn sin_cos_match_libm_within_a_few_ulp() {
+        let mut worst = [0.0f64; 4];
+        let mut check = |x: f64| {
+            let (s, c) = sin_cos_impl::<false>(x);
+            let (sf, cf) = sin_cos_impl::<true>(x);
+            let (ls, lc) = x.sin_cos();
+            for (w, e) in worst.iter_mut().zip([
+                trig_err(s, ls),
+                trig_err(c, lc),
+                trig_err(sf, ls),
+                trig_err(cf, lc),
+            ]) {
+                *w = w.max(e);
+            }
+        };
+        let mut x = -50.0;
+        while x < 50.0 {
+            check(x);
+            x += 0.000_731;
+        }
+        let mut x = -TRIG_LIMIT;
+        while x < TRIG_LIMIT {
+            check(x);
+            x += 17.123_456_7;
+        }
+        let pi = std::f64::consts::PI;
+        for &x in &[
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-12,
+            0.785,
+            pi / 4.0,
+            pi / 2.0,
+            pi,
+            1.5 * pi,
+            2.0 * pi,
+            -pi / 2.0,
+            1e5 * pi,
+            TRIG_LIMIT,
+        ] {
+            check(x);
+        }
+        assert!(worst.iter().all(|&w| w < 4.0), "worst {worst:?} ulp");
+    }
+
+    #[test]
+    fn sin_cos_slices_fall_back_to_libm_outside_the_reduction() {
+        let src = [
+            0.3,
+            1e7,
+            -3e12,
+            f64::INFINITY,
+            f64::NAN,
+            -2.5,
+            TRIG_LIMIT * 1.01,
+        ];
+        let (mut s, mut c) = ([0.0; 7], [0.0; 7]);
+        sin_cos_slice(&mut s, &mut c, &src);
+        let (mut s1, mut c1) = ([0.0; 7], [0.0; 7]);
+        sin_into::<false>(&mut s1, &src);
+        cos_into::<false>(&mut c1, &src);
+        for (i, &x) in src.iter().enumerate() {
+            for (v, l) in [
+                (s[i], x.sin()),
+                (c[i], x.cos()),
+                (s1[i], x.sin()),
+                (c1[i], x.cos()),
+            ] {
+                assert!(
+                    (v.is_nan() && l.is_nan()) || trig_err(v, l) < 4.0,
+                    "x = {x}: {v} vs {l}"
+                );
+            }
+        }
+        assert_eq!(sin_cos(1e9), 1e9f64.sin_cos());
     }
 
     #[test]

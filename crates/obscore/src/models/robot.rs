@@ -180,10 +180,11 @@ impl Dynamics for OpticFlowRobot {
         let (th, u1, u2) = (&x[2 * lanes..3 * lanes], &u[..lanes], &u[lanes..2 * lanes]);
         let (dxy, rest) = dx.split_at_mut(2 * lanes);
         let (dxs, dys) = dxy.split_at_mut(lanes);
-        for l in 0..lanes {
-            let (s, c) = th[l].sin_cos();
-            dxs[l] = u1[l] * c;
-            dys[l] = u1[l] * s;
+        // ẋ = u1 cos θ, ẏ = u1 sin θ: the vectorised sin/cos first, into the outputs
+        crate::fastmath::sin_cos_slice(&mut dys[..lanes], &mut dxs[..lanes], th);
+        for ((dx, dy), &v) in dxs.iter_mut().zip(dys.iter_mut()).zip(u1) {
+            *dx *= v;
+            *dy *= v;
         }
         rest[..lanes].copy_from_slice(u2);
         if self.rotating {
