@@ -179,3 +179,41 @@ def test_run_spec_is_validated_once_in_rust_with_its_names_from_rust():
     params = inspect.signature(obsrs.simulate).parameters
     for name in ("method", "rtol", "atol", "substeps", "max_steps"):
         assert params[name].default == _obscore.DEFAULTS[name], name
+
+
+# -- zero-order-hold inputs: RK4 substeps and Dormand–Prince breakpoints (issue reproducers) --
+_DTS = [0.02, 0.03, 0.07, 0.1, 1 / 3]
+
+
+@pytest.mark.parametrize("dt", _DTS)
+@pytest.mark.parametrize("substeps", range(1, 11))
+def test_rk4_substeps_hold_the_sample_over_the_step(dt, substeps):
+    # x' = u with u sampled every dt on the grid: RK4 is exact for a held input
+    s = obsrs.System("x", ["u"], ["x"], inputs="u")
+    t = obsrs.time_grid(2.0, dt)
+    vals = np.cos(7.0 * np.arange(t.size))
+    r = obsrs.simulate(s, [0.0], 2.0, dt, u=obsrs.Signal(t, vals), substeps=substeps)
+    exact = np.concatenate([[0.0], np.cumsum(vals[:-1] * np.diff(t))])
+    np.testing.assert_allclose(r.x[:, 0], exact, rtol=0, atol=1e-12)
+
+
+def _zoh_exact(ts, vals, t):
+    # x' = -x + u, x(0) = 0, u held: relax to u_k over each hold interval
+    x, out, k = 0.0, [], 0
+    for tt in t:
+        while k + 1 < ts.size and ts[k + 1] <= tt:
+            x = vals[k] + (x - vals[k]) * np.exp(-(ts[k + 1] - ts[k]))
+            k += 1
+        out.append(vals[k] + (x - vals[k]) * np.exp(-(tt - ts[k])))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("ts", [0.02, 0.03, 0.07])
+@pytest.mark.parametrize("dt", [0.01, 0.02, 0.1 / 3])
+def test_dopri5_steps_to_the_samples_of_a_held_input(ts, dt):
+    s = obsrs.System("x", ["-x + u"], ["x"], inputs="u")
+    times = np.arange(0, 1.2, ts)
+    vals = np.sin(3.0 * np.arange(times.size)) + np.arange(times.size) / 7
+    r = obsrs.simulate(s, [0.0], 1.0, dt, u=obsrs.Signal(times, vals), method="dopri5")
+    err = np.abs(r.x[:, 0] - _zoh_exact(times, vals, r.t)).max()
+    assert err < 1e-8  # was ~1e-6 with steps across the jumps

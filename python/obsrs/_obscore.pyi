@@ -376,10 +376,14 @@ def project_box_dense(
     ``fallback``."""
 
 def simulate(
-    model: Dynamics, x0: NDArray[np.float64], spec: RunSpec, store_states: bool
+    model: Dynamics,
+    x0: NDArray[np.float64],
+    spec: RunSpec,
+    store_states: bool,
+    params: NDArray[np.float64] | None = None,
 ) -> dict[str, NDArray[np.float64]]:
-    """Integrates the batch ``x0`` (L, n). Returns ``t`` (N,) the grid, ``y`` (N, L, p) and,
-    with ``store_states``, ``x`` (N, L, n)."""
+    """Integrates the batch ``x0`` (L, n), with ``params`` (L, q) per lane if given. Returns
+    ``t`` (N,) the grid, ``y`` (N, L, p) and, with ``store_states``, ``x`` (N, L, n)."""
 
 def time_grid(t_final: float, dt: float) -> NDArray[np.float64]:
     """The uniform output grid 0, dt, ..., t_final (``obscore::Grid::uniform``)."""
@@ -422,6 +426,44 @@ def output_gram(
     ``cols`` columns (the local Gramian (2.21) for the variational system, Y = HΦ). Returns
     ``total`` (cols, cols) and ``t``; with ``split`` one Gramian per row of Y; with
     ``running`` the values on the grid, as :func:`observability_gramian`."""
+
+def observability_gramian_batch(
+    model: Dynamics,
+    x0: NDArray[np.float64],
+    directions: Sequence[int] | None,
+    eps: Sequence[float],
+    split: bool,
+    running: bool,
+    spec: RunSpec,
+    params: NDArray[np.float64] | None = None,
+) -> dict[str, NDArray[np.float64]]:
+    """One observability Gramian per row of ``x0`` (B, n) (and of ``params`` (B, q)), all
+    lanes integrated together. Returns ``total`` (B, s, s), ``t``, and as asked ``split``
+    (B·c, s, s) and ``running`` (B·N, c, s, s); member b is bitwise the single call's."""
+
+def controllability_gramian_batch(
+    model: Dynamics,
+    x0: NDArray[np.float64],
+    eps: Sequence[float],
+    split: bool,
+    running: bool,
+    spec: RunSpec,
+    params: NDArray[np.float64] | None = None,
+) -> dict[str, NDArray[np.float64]]:
+    """One controllability Gramian per row of ``x0`` (B, n), as
+    :func:`observability_gramian_batch`."""
+
+def output_gram_batch(
+    model: Dynamics,
+    x0: NDArray[np.float64],
+    cols: int,
+    split: bool,
+    running: bool,
+    spec: RunSpec,
+    params: NDArray[np.float64] | None = None,
+) -> dict[str, NDArray[np.float64]]:
+    """:func:`output_gram` for each row of ``x0`` (B, n), as
+    :func:`observability_gramian_batch`."""
 
 def input_fields(
     model: Dynamics, t: float, x0: NDArray[np.float64], u0: NDArray[np.float64]

@@ -12,6 +12,7 @@ asked for (the total W, the per-channel stack, or the running values), so NumPy 
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ import numpy as np
 from numpy.lib.mixins import NDArrayOperatorsMixin
 
 from obsrs import _obscore
+from obsrs.batch import batch_states, chunk_slices, chunks_for, map_chunks, param_matrix
 from obsrs.inputs import UInput
 from obsrs.simulation import (
     DEFAULTS,
@@ -29,7 +31,6 @@ from obsrs.simulation import (
     integrates,
     run,
     run_spec,
-    state_vector,
     time_grid,
 )
 
@@ -41,6 +42,7 @@ __all__ = [
     "gramian_result",
     "input_labels",
     "output_labels",
+    "run_batch",
     "state_index",
     "state_labels",
     "time_grid",
@@ -91,6 +93,11 @@ class GramianResult(NDArrayOperatorsMixin):
     primary : str
         Which of ``"total"``, ``"split"``, ``"running"``, ``"running_split"`` the result is as
         an array (the ndarray methods, ``sum``, ``max``, ``reshape``..., act on it too).
+    batch : int or None
+        For a batch of initial states (``x0`` of shape (B, n)) or parameters: B, and every
+        array above has a leading batch axis (``W`` (B, s, s), ``split`` (B, K, s, s),
+        ``running`` (B, N, s, s), ...), so ``result[b]`` is member b's array and
+        :meth:`member` gives member b as a single result. None for one Gramian.
 
     Examples
     --------
@@ -115,6 +122,7 @@ class GramianResult(NDArrayOperatorsMixin):
     running: np.ndarray | None = None
     running_split: np.ndarray | None = None
     primary: str = "total"
+    batch: int | None = None
 
     def __post_init__(self) -> None:
         if self.primary not in _VIEWS:
@@ -185,6 +193,51 @@ class GramianResult(NDArrayOperatorsMixin):
             f"on [{self.t[0]:g}, {self.t[-1]:g}], eps={self.eps}, method={self.method!r})"
         )
 
+    def member(self, b: int) -> GramianResult:
+        """Return member ``b`` of a batch as a single result.
+
+        Parameters
+        ----------
+        b : int
+            The index of the initial state (and parameters) in the batch.
+
+        Returns
+        -------
+        GramianResult
+            With ``batch=None``; bitwise the result of the single call at ``x0[b]``.
+
+        Raises
+        ------
+        ValueError
+            For a result that is not a batch.
+        IndexError
+            For an index out of range.
+
+        Examples
+        --------
+        >>> import numpy as np, obsrs
+        >>> s = obsrs.System("x", ["-x**3"], ["x"])
+        >>> Ws = obsrs.empirical_observability_gramian(s, [[0.5], [1.0]], 1.0, 0.01)
+        >>> Ws.batch, Ws.shape, Ws.member(1).shape
+        (2, (2, 1, 1), (1, 1))
+        """
+        if self.batch is None:
+            raise ValueError("the result is a single Gramian, not a batch")
+        if not -self.batch <= b < self.batch:
+            raise IndexError(f"member {b} is out of range for a batch of {self.batch}")
+
+        def pick(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[b]
+
+        return dataclasses.replace(
+            self,
+            W=self.W[b],
+            split=pick(self.split),
+            running=pick(self.running),
+            running_split=pick(self.running_split),
+            batch=None,
+        )
+
     def channel(self, label: Any) -> np.ndarray:
         """Return the Gramian of one channel (an output, an input or a candidate sensor).
 
@@ -218,7 +271,7 @@ class GramianResult(NDArrayOperatorsMixin):
             raise ValueError(
                 f"{label!r} is not a channel; the channels are {self.channels}"
             ) from None
-        return self.split[k]
+        return self.split[..., k, :, :]
 
 
 def _eps_list(eps: float, scales: Sequence[float] | None) -> list[float]:
@@ -342,6 +395,7 @@ def gramian_result(
     method: str,
     split: bool,
     running: bool,
+    batch: int | None = None,
 ) -> GramianResult:
     """Pack the arrays of a Gramian computation into a :class:`GramianResult`.
 
@@ -355,6 +409,9 @@ def gramian_result(
         The fields of :class:`GramianResult` of the same names.
     split, running : bool
         What was asked; they choose the array the result stands for.
+    batch : int, optional
+        For a batch of B members: the arrays of ``out`` have a leading axis B (``running``
+        (B, N, c, s, s)).
 
     Returns
     -------
@@ -371,7 +428,8 @@ def gramian_result(
     ((2, 2), ('a', 'b'))
     """
     run = out.get("running")
-    run_total = None if run is None else run.sum(axis=1) if split else run[:, 0]
+    c = 1 if batch is None else 2
+    run_total = None if run is None else run.sum(axis=c) if split else run.take(0, axis=c)
     return GramianResult(
         W=out["total"],
         t=np.asarray(out["t"], dtype=float),
@@ -385,7 +443,93 @@ def gramian_result(
         running=run_total,
         running_split=run if (split and running) else None,
         primary=_view(split, running),
+        batch=batch,
     )
+
+
+def _concat(outs: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Concatenate the flat batch outputs of chunks (member order), keeping one grid."""
+    if len(outs) == 1:
+        return outs[0]
+    joined = {k: np.concatenate([o[k] for o in outs]) for k in outs[0] if k != "t"}
+    joined["t"] = outs[0]["t"]
+    return joined
+
+
+def _batch_chunk(entry: str, system: Any, x: np.ndarray, p: Any, args: tuple, spec: Any) -> dict:
+    """One chunk of a batch: the Rust entry ``_obscore.<entry>`` on members ``x`` (a task)."""
+    fn = getattr(_obscore, entry)
+    return run(fn, system.dynamics, x, *args, spec, p, eps=entry != "output_gram_batch")
+
+
+def run_batch(
+    entry: str,
+    system: Any,
+    x: np.ndarray,
+    p: np.ndarray | None,
+    args: tuple,
+    spec: Any,
+    *,
+    per_member: int,
+    executor: Any = None,
+) -> dict[str, np.ndarray]:
+    """Run a batched Gramian entry point, on ``executor`` in chunks when one is given.
+
+    Parameters
+    ----------
+    entry : str
+        The name of the ``_obscore`` batch function (``observability_gramian_batch``,
+        ``controllability_gramian_batch``, ``output_gram_batch``).
+    system : SystemLike
+        The system.
+    x : ndarray, shape (B, n)
+        The members' initial states.
+    p : ndarray, shape (B, q), or None
+        Their parameters.
+    args : tuple
+        The entry's arguments between ``x0`` and ``spec``.
+    spec : obsrs._obscore.RunSpec
+        The run.
+    per_member : int
+        Lanes per member (for the work estimate of the chunks).
+    executor : optional
+        See :mod:`obsrs.batch`.
+
+    Returns
+    -------
+    dict
+        ``total`` (B, s, s), ``t``, and ``split`` (B, c, s, s) and ``running``
+        (B, N, c, s, s) when asked.
+
+    Examples
+    --------
+    >>> import numpy as np, obsrs
+    >>> s = obsrs.System("x", ["-x"], ["x"])
+    >>> spec = obsrs.simulation.run_spec(s, 1.0, 0.1)
+    >>> out = run_batch("output_gram_batch", s, np.ones((3, 1)), None, (1, False, False), spec,
+    ...                 per_member=1)
+    >>> out["total"].shape
+    (3, 1, 1)
+    """
+    members = x.shape[0]
+    if executor is None:
+        outs = [_batch_chunk(entry, system, x, p, args, spec)]
+    else:
+        steps = max(len(spec.t) - 1, 1)
+        work = per_member * system.n_states * steps
+        pieces = [
+            (entry, system, x[sl], None if p is None else p[sl], args, spec)
+            for sl in chunk_slices(members, chunks_for(members, work))
+        ]
+        outs = map_chunks(executor, _batch_chunk, pieces)
+    out = _concat(outs)
+    nt = len(out["t"])
+    s = out["total"].shape[-1]
+    if "split" in out:
+        out["split"] = out["split"].reshape(members, -1, s, s)
+    if "running" in out:
+        out["running"] = out["running"].reshape(members, nt, -1, s, s)
+    return out
 
 
 @integrates
@@ -401,6 +545,8 @@ def empirical_observability_gramian(
     scales: Sequence[float] | None = None,
     split: bool = False,
     running: bool = False,
+    params: Any = None,
+    executor: Any = None,
     per_output: bool | None = None,
     **integrator: Unpack[Integrator],
 ) -> GramianResult:
@@ -413,8 +559,10 @@ def empirical_observability_gramian(
     ----------
     system : SystemLike
         An :class:`obsrs.System` or a native model.
-    x0 : array_like, shape (n,)
-        The nominal initial state.
+    x0 : array_like, shape (n,) or (B, n)
+        The nominal initial state, or a batch of B: one Gramian each, all B·2·s perturbed
+        lanes integrated in one call (:mod:`obsrs.batch`); the result then has a leading
+        batch axis.
     t_final, dt : float
         Horizon and output grid spacing (trapezoid quadrature on 0, dt, ..., t_final).
     eps : float, optional
@@ -432,6 +580,13 @@ def empirical_observability_gramian(
     running : bool, optional
         Also keep W(t_k) on the grid, the integral up to t_k; the result is then (N, s, s) as an
         array ((N, p, s, s) with ``split``).
+    params : array_like (B, q) or mapping, optional
+        Parameters per batch member (an :class:`obsrs.System`'s, columns in the order of
+        ``system.params``; or a mapping name → (B,) values, the others kept): per-lane values
+        in the compiled tape, nothing recompiled. With one ``x0`` it is used for every member.
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Run the batch there in chunks of at least ~0.1 s of work each; the result is bitwise
+        the one without an executor.
     method, rtol, atol, substeps, max_steps, times
         The integrator keywords of :func:`obsrs.simulate`.
     per_output : bool, optional
@@ -459,14 +614,40 @@ def empirical_observability_gramian(
     >>> W = obsrs.empirical_observability_gramian(s, [0.0], 2.0, 1e-3)
     >>> bool(np.isclose(W[0, 0], (1 - np.exp(-4.0)) / 2, rtol=1e-6))
     True
+
+    A batch of initial states and parameters in one call:
+
+    >>> s = obsrs.System("x", ["-k*x"], ["x"], params={"k": 1.0})
+    >>> Ws = obsrs.empirical_observability_gramian(s, [0.0], 2.0, 1e-3, params={"k": [1, 2]})
+    >>> Ws.batch, np.round(Ws[:, 0, 0], 4)
+    (2, array([0.4908, 0.2454]))
     """
     split = _split_flag(split, per_output, "per_output")
-    x = state_vector("x0", x0, system.n_states)
+    x, single = batch_states("x0", x0, system.n_states)
+    pm = param_matrix(system, params, None if single else x.shape[0])
     spec = run_spec(system, t_final, dt, u, **integrator)
     dirs = _directions(system, directions)
     epss = _eps_list(eps, scales)
-    obs = _obscore.observability_gramian
-    out = run(obs, system.dynamics, x, dirs, epss, split, bool(running), spec, eps=True)
+    batch = None
+    if single and pm is None and executor is None:
+        obs = _obscore.observability_gramian
+        out = run(obs, system.dynamics, x[0], dirs, epss, split, bool(running), spec, eps=True)
+    else:
+        if single:
+            x = np.repeat(x, 1 if pm is None else pm.shape[0], axis=0)
+        batch = x.shape[0]
+        per = 2 * (system.n_states if dirs is None else len(dirs)) * len(epss)
+        args = (dirs, epss, split, bool(running))
+        out = run_batch(
+            "observability_gramian_batch",
+            system,
+            x,
+            pm,
+            args,
+            spec,
+            per_member=per,
+            executor=executor,
+        )
     dirs = list(range(system.n_states)) if dirs is None else dirs
     names = state_labels(system)
     return gramian_result(
@@ -479,6 +660,7 @@ def empirical_observability_gramian(
         method=integrator["method"],
         split=split,
         running=bool(running),
+        batch=batch,
     )
 
 
@@ -542,6 +724,8 @@ def empirical_controllability_gramian(
     scales: Sequence[float] | None = None,
     split: bool = False,
     running: bool = False,
+    params: Any = None,
+    executor: Any = None,
     per_input: bool | None = None,
     **integrator: Unpack[Integrator],
 ) -> GramianResult:
@@ -556,8 +740,8 @@ def empirical_controllability_gramian(
     ----------
     system : SystemLike
         An :class:`obsrs.System` or a native model with at least one input.
-    x0 : array_like, shape (n,)
-        The nominal initial state.
+    x0 : array_like, shape (n,) or (B, n)
+        The nominal initial state, or a batch (one Gramian each, in one call).
     t_final, dt : float
         Horizon and output grid spacing.
     eps : float, optional
@@ -570,6 +754,13 @@ def empirical_controllability_gramian(
         Also compute the per-input terms (m, n, n), summing to the total.
     running : bool, optional
         Also keep W_c(t_k) on the grid.
+    params : array_like (B, q) or mapping, optional
+        Parameters per batch member (an :class:`obsrs.System`'s, columns in the order of
+        ``system.params``; or a mapping name → (B,) values, the others kept): per-lane values
+        in the compiled tape, nothing recompiled. With one ``x0`` it is used for every member.
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Run the batch there in chunks of at least ~0.1 s of work each; the result is bitwise
+        the one without an executor.
     method, rtol, atol, substeps, max_steps, times
         The integrator keywords of :func:`obsrs.simulate`.
     per_input : bool, optional
@@ -591,13 +782,30 @@ def empirical_controllability_gramian(
     (True, ('u',))
     """
     split = _split_flag(split, per_input, "per_input")
-    x = state_vector("x0", x0, system.n_states)
+    x, single = batch_states("x0", x0, system.n_states)
     if system.n_inputs == 0:
         raise ValueError("the controllability Gramian needs a system with inputs")
+    pm = param_matrix(system, params, None if single else x.shape[0])
     spec = run_spec(system, t_final, dt, u, **integrator)
     epss = _eps_list(eps, scales)
-    ctrl = _obscore.controllability_gramian
-    out = run(ctrl, system.dynamics, x, epss, split, bool(running), spec, eps=True)
+    batch = None
+    if single and pm is None and executor is None:
+        ctrl = _obscore.controllability_gramian
+        out = run(ctrl, system.dynamics, x[0], epss, split, bool(running), spec, eps=True)
+    else:
+        if single:
+            x = np.repeat(x, 1 if pm is None else pm.shape[0], axis=0)
+        batch = x.shape[0]
+        out = run_batch(
+            "controllability_gramian_batch",
+            system,
+            x,
+            pm,
+            (epss, split, bool(running)),
+            spec,
+            per_member=2 * system.n_inputs * len(epss),
+            executor=executor,
+        )
     return gramian_result(
         out,
         kind="controllability",
@@ -608,4 +816,5 @@ def empirical_controllability_gramian(
         method=integrator["method"],
         split=split,
         running=bool(running),
+        batch=batch,
     )

@@ -27,11 +27,13 @@ import numpy as np
 import sympy as sp
 
 from obsrs import _obscore
+from obsrs.batch import batch_states, param_matrix
 from obsrs.gramians import (
     GramianResult,
     _split_flag,
     gramian_result,
     output_labels,
+    run_batch,
     state_labels,
 )
 from obsrs.inputs import Signal, UInput
@@ -40,7 +42,6 @@ from obsrs.simulation import (
     integrates,
     run,
     run_spec,
-    state_vector,
 )
 from obsrs.system import System
 
@@ -124,6 +125,8 @@ def local_observability_gramian(
     u: UInput = None,
     split: bool = False,
     running: bool = False,
+    params: Any = None,
+    executor: Any = None,
     per_output: bool | None = None,
     **integrator: Unpack[Integrator],
 ) -> GramianResult:
@@ -140,8 +143,9 @@ def local_observability_gramian(
     ----------
     system : System
         An ``obsrs.System``.
-    x0 : array_like, shape (n,)
-        Initial state.
+    x0 : array_like, shape (n,) or (B, n)
+        Initial state, or a batch of B (one Gramian each, all integrated in one call; the
+        result has a leading batch axis, see :mod:`obsrs.batch`).
     t_final, dt : float
         Horizon and output grid spacing.
     u : optional
@@ -154,6 +158,10 @@ def local_observability_gramian(
         Also compute the per-output Gramians (p, n, n) with W = Σ_k W_k (6.9).
     running : bool, optional
         Also keep W(t_k) on the grid, (N, n, n) (or (N, p, n, n) with ``split``).
+    params : array_like (B, q) or mapping, optional
+        Parameters per batch member, as for :func:`obsrs.empirical_observability_gramian`.
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Run the batch there in chunks; bitwise the result without it.
     method, rtol, atol, substeps, max_steps, times
         The integrator keywords of :func:`obsrs.simulate` (with ``"dopri5"`` the step adapts
         to the augmented state, trajectory and Φ together).
@@ -183,10 +191,10 @@ def local_observability_gramian(
     True
     """
     split = _split_flag(split, per_output, "per_output")
-    x = state_vector("x0", x0, system.n_states) if isinstance(system, System) else x0
     aug = variational_system(system)
     n = system.n_states
-    z0 = np.concatenate([x, np.eye(n).ravel()])
+    xb, single = batch_states("x0", x0, n)
+    pm = param_matrix(system, params, None if single else xb.shape[0])
     if callable(u) and not isinstance(u, Signal):
         user = u
 
@@ -198,7 +206,19 @@ def local_observability_gramian(
         u_run = u
     spec = run_spec(aug, t_final, dt, u_run, **integrator)
     # W = Σ_k w_k (HΦ)_kᵀ (HΦ)_k over the grid, the outputs HΦ read as a p × n matrix
-    out = run(_obscore.output_gram, aug.dynamics, z0, n, split, bool(running), spec)
+    batch = None
+    if single and pm is None and executor is None:
+        z0 = np.concatenate([xb[0], np.eye(n).ravel()])
+        out = run(_obscore.output_gram, aug.dynamics, z0, n, split, bool(running), spec)
+    else:
+        if single:
+            xb = np.repeat(xb, 1 if pm is None else pm.shape[0], axis=0)
+        batch = xb.shape[0]
+        z0 = np.hstack([xb, np.tile(np.eye(n).ravel(), (batch, 1))])
+        args = (n, split, bool(running))
+        out = run_batch(
+            "output_gram_batch", aug, z0, pm, args, spec, per_member=1, executor=executor
+        )
     return gramian_result(
         out,
         kind="local",
@@ -209,4 +229,5 @@ def local_observability_gramian(
         method=integrator["method"],
         split=split,
         running=bool(running),
+        batch=batch,
     )

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from obsrs import _obscore
+from obsrs.batch import batch_states, chunk_slices, chunks_for, map_chunks, param_matrix
 from obsrs.errors import IntegrationError
 from obsrs.inputs import UInput, input_spec
 
@@ -447,6 +448,8 @@ def simulate(
     *,
     u: UInput = None,
     store_states: bool = True,
+    params: Any = None,
+    executor: Any = None,
     **integrator: Unpack[Integrator],
 ) -> SimulationResult:
     """Integrate ``system`` from ``x0`` on the grid 0, dt, ..., t_final (or on ``times``).
@@ -480,6 +483,14 @@ def simulate(
         An explicit output grid (strictly increasing); replaces ``t_final`` and ``dt``.
     store_states : bool, optional
         Keep the states (``x``); outputs are always kept.
+    params : array_like (L, q) or mapping, optional
+        Parameters per initial state (an :class:`obsrs.System`'s, columns in the order of
+        ``system.params``, or a mapping name → (L,) values): per-lane values in the compiled
+        tape, nothing recompiled (:mod:`obsrs.batch`). With one ``x0`` it is repeated.
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Integrate the batch there in chunks of lanes (``method="rk4"`` only: Dormand–Prince
+        shares one step over the batch, so chunks would step differently); the result is
+        bitwise the one without it.
 
     Returns
     -------
@@ -502,26 +513,47 @@ def simulate(
     array([0. , 0.5, 1. ])
     >>> round(float(r.y[-1, 0]), 6)  # e^{-1} up to the RK4 error at dt = 0.5
     0.368171
+    >>> s = obsrs.System("x", ["-k*x"], ["x"], params={"k": 1.0})
+    >>> r = obsrs.simulate(s, [1.0], 1.0, 0.5, params={"k": [1.0, 2.0]})
+    >>> r.y.shape, bool(r.y[-1, 1, 0] < r.y[-1, 0, 0])
+    ((3, 2, 1), True)
     """
-    x = np.asarray(x0, dtype=float)
-    single = x.ndim == 1
-    x = np.atleast_2d(x)
-    if x.ndim != 2 or x.shape[1] != system.n_states:
-        raise ValueError(
-            f"x0 has shape {np.shape(x0)}, expected ({system.n_states},) or (L, {system.n_states})"
-        )
-    if not np.all(np.isfinite(x)):
-        lane, i = np.argwhere(~np.isfinite(x))[0]
-        raise ValueError(f"x0 is not finite: state {i} of initial state {lane} is {x[lane, i]}")
+    x, single = batch_states("x0", x0, system.n_states)
+    pm = param_matrix(system, params, None if single else x.shape[0])
+    if pm is not None and single:
+        x, single = np.repeat(x, pm.shape[0], axis=0), False
     spec = run_spec(system, t_final, dt, u, **integrator)
-    x = np.ascontiguousarray(x)
-    out = run(_obscore.simulate, system.dynamics, x, spec, bool(store_states))
+    if executor is None:
+        out = _simulate_chunk(system, x, spec, bool(store_states), pm)
+    else:
+        if spec.method != "rk4":
+            raise ValueError(
+                f"simulate(executor=...) needs method='rk4'; {spec.method!r} shares one step "
+                "over the batch, so chunks would not step alike"
+            )
+        work = system.n_states * max(len(spec.t) - 1, 1) * integrator["substeps"]
+        pieces = [
+            (system, x[sl], spec, bool(store_states), None if pm is None else pm[sl])
+            for sl in chunk_slices(x.shape[0], chunks_for(x.shape[0], work))
+        ]
+        outs = map_chunks(executor, _simulate_chunk, pieces)
+        out = {"t": outs[0]["t"]}
+        for key in ("x", "y"):
+            if key in outs[0]:
+                out[key] = np.concatenate([o[key] for o in outs], axis=1)
     xs = out.get("x")
     ys = out["y"]
     if single:
         ys = ys[:, 0, :]
         xs = None if xs is None else xs[:, 0, :]
     return SimulationResult(t=out["t"], x=xs, y=ys)
+
+
+def _simulate_chunk(
+    system: SystemLike, x: np.ndarray, spec: Any, store_states: bool, pm: Any
+) -> dict[str, np.ndarray]:
+    """Simulate lanes ``x`` (one task of :func:`simulate` on an executor)."""
+    return run(_obscore.simulate, system.dynamics, x, spec, store_states, pm)
 
 
 def trajectory_arrays(system: Any, trajectory: Any, t: Any = None) -> tuple[np.ndarray, np.ndarray]:

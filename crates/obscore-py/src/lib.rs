@@ -55,6 +55,9 @@ fn _obscore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(gramian::controllability_gramian, m)?)?;
     m.add_function(wrap_pyfunction!(gramian::output_gram, m)?)?;
     m.add_function(wrap_pyfunction!(gramian::input_fields, m)?)?;
+    m.add_function(wrap_pyfunction!(gramian::observability_gramian_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(gramian::controllability_gramian_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(gramian::output_gram_batch, m)?)?;
     m.add_function(wrap_pyfunction!(placement::_construct, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::ukf, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::ekf, m)?)?;

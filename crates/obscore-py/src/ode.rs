@@ -158,14 +158,17 @@ impl PyRunSpec {
     }
 }
 
-/// simulate(model, x0 (L, n), spec, store_states) -> {"t", "y" (N, L, p), "x" (N, L, n)}
+/// simulate(model, x0 (L, n), spec, store_states, params (L, q) or None) -> {"t", "y" (N, L, p),
+/// "x" (N, L, n)}; `params` gives each lane its own parameter values.
 #[pyfunction]
+#[pyo3(signature = (model, x0, spec, store_states, params=None))]
 pub fn simulate<'py>(
     py: Python<'py>,
     model: &PyDynamics,
     x0: PyReadonlyArray2<'py, f64>,
     spec: &PyRunSpec,
     store_states: bool,
+    params: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let lanes = x0.as_array().nrows();
     let (n, p) = (model.inner.n_states(), model.inner.n_outputs());
@@ -177,7 +180,19 @@ pub fn simulate<'py>(
     }
     let x0 = slice2(&x0);
     let (mut input, slot) = spec.input_for(py, model)?;
-    let dynamics = model.inner.clone();
+    let dynamics = match params {
+        None => model.inner.clone(),
+        Some(p) => {
+            let q = model.inner.n_params();
+            if p.as_array().dim() != (lanes, q) {
+                let (a, b) = p.as_array().dim();
+                return Err(PyValueError::new_err(format!(
+                    "params has shape ({a}, {b}), expected ({lanes}, {q}): one row per initial state"
+                )));
+            }
+            model.inner.with_lane_params(&slice2(&p), lanes).py()?
+        }
+    };
     let (grid, method) = (&spec.grid, &spec.method);
     let r = py.detach(|| {
         obscore::simulate(

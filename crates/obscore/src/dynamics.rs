@@ -36,6 +36,34 @@ pub trait Dynamics: Send + Sync {
         0
     }
 
+    /// Scratch for the block of `lanes` lanes starting at lane `offset` of the batch; a model
+    /// whose parameters differ by lane ([`Dynamics::with_lane_params`]) writes that block's
+    /// values here. The integrators create every block's workspace through this.
+    fn workspace_at(&self, _offset: usize, lanes: usize) -> Workspace {
+        self.workspace(lanes)
+    }
+
+    /// Number of parameters that [`Dynamics::with_lane_params`] can set per lane (0 for a
+    /// model that has none or cannot).
+    fn n_params(&self) -> usize {
+        0
+    }
+
+    /// The number of lanes this model must be integrated with, when its parameters are per lane.
+    fn fixed_lanes(&self) -> Option<usize> {
+        None
+    }
+
+    /// A copy of this model with parameters given per lane: `values` is `lanes × n_params`,
+    /// lane-major. Only models with parameters (compiled tapes) have it; the values live in the
+    /// tape's parameter registers, so nothing is recompiled.
+    fn with_lane_params(&self, _values: &[f64], _lanes: usize) -> Result<Arc<dyn Dynamics>> {
+        Err(Error::value(
+            "params",
+            "this model has no parameters to set per batch member (a System has them)",
+        ))
+    }
+
     /// ẋ = f(t, x, u): `x` is `n_states × lanes`, `u` is `n_inputs × lanes`, `dx` like `x`.
     fn rhs(&self, t: f64, x: &[f64], u: &[f64], lanes: usize, dx: &mut [f64], ws: &mut Workspace);
 
@@ -71,6 +99,8 @@ pub struct TapeModel {
     f: Arc<Tape>,
     h: Arc<Tape>,
     params: Vec<f64>,
+    /// per-lane parameters, `n_params × lanes` state-major, and the lane count
+    lane_params: Option<(Arc<Vec<f64>>, usize)>,
 }
 
 impl TapeModel {
@@ -93,7 +123,12 @@ impl TapeModel {
         }
         check_len("params", params.len(), f.n_params())?;
         check_finite("params", &params)?;
-        Ok(TapeModel { f, h, params })
+        Ok(TapeModel {
+            f,
+            h,
+            params,
+            lane_params: None,
+        })
     }
 }
 
@@ -115,6 +150,34 @@ impl Dynamics for TapeModel {
     }
     fn scratch_per_lane(&self) -> usize {
         self.f.n_registers() + self.h.n_registers()
+    }
+    fn workspace_at(&self, offset: usize, lanes: usize) -> Workspace {
+        let mut ws = self.workspace(lanes);
+        if let Some((values, total)) = &self.lane_params {
+            let base = self.f.n_states() + self.f.n_inputs();
+            for buf in &mut ws.bufs {
+                for k in 0..self.f.n_params() {
+                    let (r, src) = ((base + k) * lanes, k * total + offset);
+                    let n = lanes.min(total.saturating_sub(offset));
+                    buf[r..r + n].copy_from_slice(&values[src..src + n]);
+                }
+            }
+        }
+        ws
+    }
+    fn n_params(&self) -> usize {
+        self.f.n_params()
+    }
+    fn fixed_lanes(&self) -> Option<usize> {
+        self.lane_params.as_ref().map(|(_, l)| *l)
+    }
+    fn with_lane_params(&self, values: &[f64], lanes: usize) -> Result<Arc<dyn Dynamics>> {
+        let q = self.f.n_params();
+        check_len("params", values.len(), lanes * q)?;
+        check_finite("params", values)?;
+        let mut m = self.clone();
+        m.lane_params = Some((Arc::new(lanes::to_state_major(values, lanes, q)), lanes));
+        Ok(Arc::new(m))
     }
     fn rhs(&self, t: f64, x: &[f64], u: &[f64], lanes: usize, dx: &mut [f64], ws: &mut Workspace) {
         self.f.eval(t, x, u, lanes, &mut ws.bufs[0], dx);

@@ -106,7 +106,10 @@ struct GramSum {
     /// perturbed pairs of lanes (0 for [`Kind::Matrix`])
     pairs: usize,
     signal: usize,
-    lanes: usize,
+    /// where this sum's lanes start in the observed batch, and the batch's lane count (the
+    /// stride of a signal row): a batch of Gramians shares one integration
+    offset: usize,
+    stride: usize,
     /// 1/(2ε) for each scale, divided by √(number of scales); 1 for [`Kind::Matrix`]
     factor: Vec<f64>,
     times: Vec<f64>,
@@ -199,7 +202,8 @@ impl GramSum {
             kind,
             pairs,
             signal,
-            lanes,
+            offset: 0,
+            stride: lanes,
             factor,
             times: grid.times().to_vec(),
             weights: grid.trapezoid_weights(),
@@ -224,7 +228,7 @@ impl GramSum {
     /// Writes the difference rows of point `z` (signal × lanes) for `channel` into `out`,
     /// each scaled by `w`; returns the number of rows written.
     fn rows(&self, z: &[f64], channel: usize, w: f64, out: &mut [f64]) -> usize {
-        let (l, s) = (self.lanes, self.size);
+        let (l, s, o) = (self.stride, self.size, self.offset);
         let mut r = 0;
         let row_range = if self.split {
             channel..channel + 1
@@ -236,21 +240,21 @@ impl GramSum {
             for a in row_range.clone() {
                 let row = &mut out[r * s..(r + 1) * s];
                 if self.kind == Kind::Matrix {
-                    // one lane: z[a * s + b] is Y[a, b]
-                    for (o, &y) in row.iter_mut().zip(&z[a * s..(a + 1) * s]) {
-                        *o = g * y;
+                    // one lane: z[(a * s + b) * l + o] is Y[a, b]
+                    for (b, v) in row.iter_mut().enumerate() {
+                        *v = g * z[(a * s + b) * l + o];
                     }
                     r += 1;
                     continue;
                 }
-                for (b, o) in row.iter_mut().enumerate() {
+                for (b, v) in row.iter_mut().enumerate() {
                     // a: row index, b: column index
                     let (sig, pair) = match self.kind {
                         Kind::Controllability => (b, a),
                         _ => (a, b),
                     };
-                    let lp = 2 * (c * self.pairs + pair);
-                    *o = g * (z[sig * l + lp] - z[sig * l + lp + 1]);
+                    let lp = o + 2 * (c * self.pairs + pair);
+                    *v = g * (z[sig * l + lp] - z[sig * l + lp + 1]);
                 }
                 r += 1;
             }
@@ -301,7 +305,7 @@ impl Observer for GramSum {
             Kind::Controllability => x,
             _ => y,
         };
-        debug_assert_eq!(z.len(), self.signal * self.lanes);
+        debug_assert_eq!(z.len(), self.signal * self.stride);
         let s = self.size;
         if !self.running {
             let w = self.weights[k].sqrt();
@@ -388,22 +392,9 @@ fn check_options(opts: &GramianOptions) -> Result<()> {
     Ok(())
 }
 
-/// Empirical observability Gramian (2.30) at `x0` under `input`, perturbing the states listed
-/// in `directions` (all when `None`); the result is `s × s` with s = number of directions.
-pub fn observability(
-    model: &dyn Dynamics,
-    input: &mut Input<'_>,
-    x0: &[f64],
-    directions: Option<&[usize]>,
-    grid: &Grid,
-    method: &Method,
-    opts: &GramianOptions,
-) -> Result<Gramian> {
-    check_options(opts)?;
-    let n = model.n_states();
-    crate::error::check_len("x0", x0.len(), n)?;
-    let all: Vec<usize> = (0..n).collect();
-    let dirs = directions.unwrap_or(&all);
+/// The checked directions (all states when `None`).
+fn check_directions(n: usize, directions: Option<&[usize]>) -> Result<Vec<usize>> {
+    let dirs: Vec<usize> = directions.map_or_else(|| (0..n).collect(), |d| d.to_vec());
     if dirs.is_empty() {
         return Err(Error::value(
             "directions",
@@ -416,21 +407,301 @@ pub fn observability(
             format!("state index {d} is out of range for {n} states"),
         ));
     }
+    Ok(dirs)
+}
+
+/// Writes the ±ε eᵢ perturbed copies of `x0` into lanes `offset..offset + 2·s·scales` of the
+/// state-major batch `x` (`n × stride`).
+fn perturb_directions(
+    x: &mut [f64],
+    stride: usize,
+    offset: usize,
+    x0: &[f64],
+    dirs: &[usize],
+    eps: &[f64],
+) {
+    let l1 = 2 * dirs.len() * eps.len();
+    for (i, &v) in x0.iter().enumerate() {
+        x[i * stride + offset..i * stride + offset + l1].fill(v);
+    }
     let s = dirs.len();
-    let lanes = 2 * s * opts.eps.len();
-    let mut x = lanes::broadcast(x0, lanes);
-    for (c, &e) in opts.eps.iter().enumerate() {
+    for (c, &e) in eps.iter().enumerate() {
         for (p, &d) in dirs.iter().enumerate() {
-            let lp = 2 * (c * s + p);
-            x[d * lanes + lp] += e;
-            x[d * lanes + lp + 1] -= e;
+            let lp = offset + 2 * (c * s + p);
+            x[d * stride + lp] += e;
+            x[d * stride + lp + 1] -= e;
         }
     }
+}
+
+/// Writes the impulse-response starts x₀ ± ε gⱼ(x₀) into lanes `offset..offset + 2·m·scales`
+/// of the state-major batch `x` (`n × stride`); `g` is `n × m` row-major.
+fn perturb_inputs(
+    x: &mut [f64],
+    stride: usize,
+    offset: usize,
+    x0: &[f64],
+    g: &[f64],
+    m: usize,
+    eps: &[f64],
+) {
+    let l1 = 2 * m * eps.len();
+    for (i, &v) in x0.iter().enumerate() {
+        x[i * stride + offset..i * stride + offset + l1].fill(v);
+    }
+    for (c, &e) in eps.iter().enumerate() {
+        for j in 0..m {
+            let lp = offset + 2 * (c * m + j);
+            for i in 0..x0.len() {
+                x[i * stride + lp] += e * g[i * m + j];
+                x[i * stride + lp + 1] -= e * g[i * m + j];
+            }
+        }
+    }
+}
+
+/// Empirical observability Gramian (2.30) at `x0` under `input`, perturbing the states listed
+/// in `directions` (all when `None`); the result is `s × s` with s = number of directions.
+pub fn observability(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    x0: &[f64],
+    directions: Option<&[usize]>,
+    grid: &Grid,
+    method: &Method,
+    opts: &GramianOptions,
+) -> Result<Gramian> {
+    let batch = Batch::new(model, x0, 1, None)?;
+    let mut out = observability_batch(model, input, &batch, directions, grid, method, opts)?;
+    Ok(out.remove(0))
+}
+
+/// A batch of nominal initial states (`members × n`, lane-major) and optionally parameters per
+/// member (`members × q`, lane-major), for the `*_batch` functions: one integration of all the
+/// members' perturbed lanes, each member's Gramian accumulated on its own lanes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Batch<'a> {
+    pub x0: &'a [f64],
+    pub members: usize,
+    pub params: Option<&'a [f64]>,
+}
+
+impl<'a> Batch<'a> {
+    /// Checks the sizes against the model: `x0` is `members × n`, `params` `members × q`.
+    pub fn new(
+        model: &dyn Dynamics,
+        x0: &'a [f64],
+        members: usize,
+        params: Option<&'a [f64]>,
+    ) -> Result<Batch<'a>> {
+        let n = model.n_states();
+        if members == 0 {
+            return Err(Error::value(
+                "x0",
+                "a batch needs at least one initial state",
+            ));
+        }
+        if members == 1 && params.is_none() {
+            crate::error::check_len("x0", x0.len(), n)?;
+        } else if x0.len() != members * n {
+            return Err(Error::shape(
+                "x0",
+                format!("({members}, {n})"),
+                format!("{} entries", x0.len()),
+            ));
+        }
+        if let Some(p) = params {
+            let q = model.n_params();
+            if q == 0 {
+                // the model says why it has no per-lane parameters
+                model.with_lane_params(&[], 0)?;
+            }
+            if p.len() != members * q {
+                return Err(Error::shape(
+                    "params",
+                    format!("({members}, {q})"),
+                    format!("{} entries", p.len()),
+                ));
+            }
+        }
+        Ok(Batch {
+            x0,
+            members,
+            params,
+        })
+    }
+
+    fn member(&self, b: usize, n: usize) -> &'a [f64] {
+        &self.x0[b * n..(b + 1) * n]
+    }
+
+    /// The model with each member's parameters on its `per_member` lanes (the model itself
+    /// without per-member parameters).
+    fn model_for(
+        &self,
+        model: &dyn Dynamics,
+        members: std::ops::Range<usize>,
+        per_member: usize,
+    ) -> Result<Option<std::sync::Arc<dyn Dynamics>>> {
+        let Some(p) = self.params else {
+            return Ok(None);
+        };
+        let q = model.n_params();
+        let mut lane_params = Vec::with_capacity(members.len() * per_member * q);
+        for b in members {
+            for _ in 0..per_member {
+                lane_params.extend_from_slice(&p[b * q..(b + 1) * q]);
+            }
+        }
+        let lanes = lane_params.len() / q.max(1);
+        model.with_lane_params(&lane_params, lanes).map(Some)
+    }
+}
+
+/// Observes a batch: each member's [`GramSum`] reads its own lanes of the shared outputs.
+struct Members(Vec<GramSum>);
+
+impl Observer for Members {
+    fn observe(&mut self, k: usize, t: f64, x: &[f64], y: &[f64]) -> Result<()> {
+        // members are independent, so splitting them over threads changes no result
+        if self.0.len() >= 8 {
+            self.0
+                .par_iter_mut()
+                .with_min_len(4)
+                .try_for_each(|g| g.observe(k, t, x, y))
+        } else {
+            self.0.iter_mut().try_for_each(|g| g.observe(k, t, x, y))
+        }
+    }
+    fn wants_states(&self) -> bool {
+        self.0.first().is_some_and(|g| g.wants_states())
+    }
+}
+
+/// Integrates the members `range` of a batch together (`lanes_of(b)` writes member b's
+/// perturbed lanes at an offset of the state-major start) and returns their Gramians.
+#[allow(clippy::too_many_arguments)]
+fn integrate_members(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    range: std::ops::Range<usize>,
+    per_member: usize,
+    grid: &Grid,
+    method: &Method,
+    make: &(dyn Fn() -> GramSum + Sync),
+    lanes_of: &(dyn Fn(usize, &mut [f64], usize, usize) -> Result<()> + Sync),
+) -> Result<Vec<Gramian>> {
+    let n = model.n_states();
+    let lanes = range.len() * per_member;
+    let own = batch.model_for(model, range.clone(), per_member)?;
+    let m: &dyn Dynamics = own.as_deref().unwrap_or(model);
+    let mut x = vec![0.0; n * lanes];
+    let mut sums = Vec::with_capacity(range.len());
+    for (j, b) in range.enumerate() {
+        lanes_of(b, &mut x, lanes, j * per_member)?;
+        let mut g = make();
+        g.offset = j * per_member;
+        g.stride = lanes;
+        sums.push(g);
+    }
+    let mut obs = Members(sums);
+    integrate(m, input, &x, lanes, grid, method, &mut obs)?;
+    Ok(obs.0.into_iter().map(GramSum::finish).collect())
+}
+
+/// Runs a batch: with RK4 every member's lanes integrate together (a lane's arithmetic does not
+/// depend on the lanes beside it, so member b equals the single call at its `x0`, bitwise);
+/// with Dormand–Prince, whose step is shared by the lanes it integrates, each member takes its
+/// own steps (members in parallel), so again member b equals the single call. A sampled or
+/// constant input is copied for each member; a Python callback (not copyable) integrates all
+/// members together under Dormand–Prince too.
+#[allow(clippy::too_many_arguments)]
+fn run_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    per_member: usize,
+    grid: &Grid,
+    method: &Method,
+    make: &(dyn Fn() -> GramSum + Sync),
+    lanes_of: &(dyn Fn(usize, &mut [f64], usize, usize) -> Result<()> + Sync),
+) -> Result<Vec<Gramian>> {
+    let all = 0..batch.members;
+    if batch.members == 1 || matches!(method, Method::Rk4 { .. }) || input.try_clone().is_none() {
+        return integrate_members(
+            model, input, batch, all, per_member, grid, method, make, lanes_of,
+        );
+    }
+    // one copy of the (lane-independent) input per member, each integrated on its own
+    let inputs: Vec<Input<'static>> = all.filter_map(|_| input.try_clone()).collect();
+    let results: Vec<Result<Vec<Gramian>>> = inputs
+        .into_par_iter()
+        .enumerate()
+        .map(|(b, mut inp)| {
+            integrate_members(
+                model,
+                &mut inp,
+                batch,
+                b..b + 1,
+                per_member,
+                grid,
+                method,
+                make,
+                lanes_of,
+            )
+        })
+        .collect();
+    let mut out = Vec::with_capacity(batch.members);
+    // the first error in member order, whatever the thread that met it
+    for r in results {
+        out.extend(r?);
+    }
+    Ok(out)
+}
+
+/// Empirical observability Gramians (2.30) of a batch: one per member's `x0` (and parameters),
+/// all perturbed lanes integrated together (see [`run_batch`]); member b's Gramian is bitwise
+/// the one [`observability`] returns for it.
+///
+/// # Example
+/// ```
+/// use obscore::gramian::{observability, observability_batch, Batch, GramianOptions};
+/// use obscore::{models::LinearModel, Grid, Input, Method};
+/// let m = LinearModel::new(1, 0, 1, vec![-1.0], vec![], vec![1.0], vec![]).unwrap();
+/// let grid = Grid::uniform(1.0, 0.01).unwrap();
+/// let (method, opts) = (Method::rk4(), GramianOptions::default());
+/// let x0 = [0.0, 0.5, 1.0];
+/// let batch = Batch::new(&m, &x0, 3, None).unwrap();
+/// let ws = observability_batch(&m, &mut Input::None, &batch, None, &grid, &method, &opts).unwrap();
+/// let one = observability(&m, &mut Input::None, &[0.5], None, &grid, &method, &opts).unwrap();
+/// assert_eq!(ws[1], one);
+/// ```
+pub fn observability_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    directions: Option<&[usize]>,
+    grid: &Grid,
+    method: &Method,
+    opts: &GramianOptions,
+) -> Result<Vec<Gramian>> {
+    check_options(opts)?;
+    let n = model.n_states();
+    let dirs = check_directions(n, directions)?;
+    let s = dirs.len();
+    let per_member = 2 * s * opts.eps.len();
     let channels = if opts.split { model.n_outputs() } else { 1 };
-    check_running_size(opts.running, grid, channels, s)?;
-    let mut obs = GramSum::pairs(Kind::Observability, s, model.n_outputs(), grid, opts);
-    integrate(model, input, &x, lanes, grid, method, &mut obs)?;
-    Ok(obs.finish())
+    check_running_size(opts.running, grid, channels * batch.members, s)?;
+    let p = model.n_outputs();
+    let make = || GramSum::pairs(Kind::Observability, s, p, grid, opts);
+    let lanes_of = |b: usize, x: &mut [f64], stride: usize, offset: usize| {
+        perturb_directions(x, stride, offset, batch.member(b, n), &dirs, &opts.eps);
+        Ok(())
+    };
+    run_batch(
+        model, input, batch, per_member, grid, method, &make, &lanes_of,
+    )
 }
 
 /// The input fields g_i(x0) = ∂f/∂u_i at (x0, u0), by a central difference (exact for
@@ -447,7 +718,7 @@ pub fn input_fields(model: &dyn Dynamics, t: f64, x0: &[f64], u0: &[f64]) -> Res
         u[j * lanes + 2 * j] += steps[j];
         u[j * lanes + 2 * j + 1] -= steps[j];
     }
-    let mut ws = model.workspace(lanes);
+    let mut ws = model.workspace_at(0, lanes);
     let mut dx = vec![0.0; n * lanes];
     model.rhs(t, &x, &u, lanes, &mut dx, &mut ws);
     let mut g = vec![0.0; n * m];
@@ -470,6 +741,22 @@ pub fn controllability(
     method: &Method,
     opts: &GramianOptions,
 ) -> Result<Gramian> {
+    let batch = Batch::new(model, x0, 1, None)?;
+    let mut out = controllability_batch(model, input, &batch, grid, method, opts)?;
+    Ok(out.remove(0))
+}
+
+/// Empirical controllability Gramians (2.31) of a batch, as [`observability_batch`]: member b's
+/// Gramian is bitwise the one [`controllability`] returns for it (its input fields at its own
+/// `x0` and parameters).
+pub fn controllability_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    grid: &Grid,
+    method: &Method,
+    opts: &GramianOptions,
+) -> Result<Vec<Gramian>> {
     check_options(opts)?;
     let (n, m) = (model.n_states(), model.n_inputs());
     if m == 0 {
@@ -478,26 +765,27 @@ pub fn controllability(
             "the controllability Gramian needs a system with inputs",
         ));
     }
-    crate::error::check_len("x0", x0.len(), n)?;
     input.check(m)?;
     let mut u0 = vec![0.0; m];
     input.shared_at(grid.times()[0], false, &mut u0);
-    let g = input_fields(model, grid.times()[0], x0, &u0)?;
-    let lanes = 2 * m * opts.eps.len();
-    let mut x = lanes::broadcast(x0, lanes);
-    for (c, &e) in opts.eps.iter().enumerate() {
-        for j in 0..m {
-            let lp = 2 * (c * m + j);
-            for i in 0..n {
-                x[i * lanes + lp] += e * g[i * m + j];
-                x[i * lanes + lp + 1] -= e * g[i * m + j];
-            }
-        }
-    }
-    check_running_size(opts.running, grid, if opts.split { m } else { 1 }, n)?;
-    let mut obs = GramSum::pairs(Kind::Controllability, m, n, grid, opts);
-    integrate(model, input, &x, lanes, grid, method, &mut obs)?;
-    Ok(obs.finish())
+    let per_member = 2 * m * opts.eps.len();
+    check_running_size(
+        opts.running,
+        grid,
+        if opts.split { m } else { 1 } * batch.members,
+        n,
+    )?;
+    let make = || GramSum::pairs(Kind::Controllability, m, n, grid, opts);
+    let lanes_of = |b: usize, x: &mut [f64], stride: usize, offset: usize| {
+        let x0 = batch.member(b, n);
+        let own = batch.model_for(model, b..b + 1, 2 * m)?;
+        let g = input_fields(own.as_deref().unwrap_or(model), grid.times()[0], x0, &u0)?;
+        perturb_inputs(x, stride, offset, x0, &g, m, &opts.eps);
+        Ok(())
+    };
+    run_batch(
+        model, input, batch, per_member, grid, method, &make, &lanes_of,
+    )
 }
 
 /// What [`output_gram`] keeps beside the total.
@@ -525,8 +813,24 @@ pub fn output_gram(
     method: &Method,
     opts: &OutputGramOptions,
 ) -> Result<Gramian> {
+    let batch = Batch::new(model, x0, 1, None)?;
+    let mut out = output_gram_batch(model, input, &batch, cols, grid, method, opts)?;
+    Ok(out.remove(0))
+}
+
+/// [`output_gram`] for a batch of initial states (and parameters): one lane per member, all
+/// integrated together with RK4 (each member alone with Dormand–Prince); member b's result is
+/// bitwise the single call's.
+pub fn output_gram_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    cols: usize,
+    grid: &Grid,
+    method: &Method,
+    opts: &OutputGramOptions,
+) -> Result<Vec<Gramian>> {
     let (n, p) = (model.n_states(), model.n_outputs());
-    crate::error::check_len("x0", x0.len(), n)?;
     if cols == 0 || p % cols != 0 || p == 0 {
         return Err(Error::value(
             "cols",
@@ -534,10 +838,20 @@ pub fn output_gram(
         ));
     }
     let rows = p / cols;
-    check_running_size(opts.running, grid, if opts.split { rows } else { 1 }, cols)?;
-    let mut obs = GramSum::matrix(cols, p, grid, opts);
-    integrate(model, input, x0, 1, grid, method, &mut obs)?;
-    Ok(obs.finish())
+    check_running_size(
+        opts.running,
+        grid,
+        if opts.split { rows } else { 1 } * batch.members,
+        cols,
+    )?;
+    let make = || GramSum::matrix(cols, p, grid, opts);
+    let lanes_of = |b: usize, x: &mut [f64], stride: usize, offset: usize| {
+        for (i, &v) in batch.member(b, n).iter().enumerate() {
+            x[i * stride + offset] = v;
+        }
+        Ok(())
+    };
+    run_batch(model, input, batch, 1, grid, method, &make, &lanes_of)
 }
 
 #[cfg(test)]
@@ -649,6 +963,51 @@ mod tests {
         }
         let bad = output_gram(&m, &mut Input::None, &[x0], 3, &grid, &Method::rk4(), &opts);
         assert!(bad.unwrap_err().to_string().contains("columns"));
+    }
+
+    #[test]
+    fn a_batch_member_is_bitwise_the_single_call() {
+        // a nonlinear native model (tanh network) under a sampled input, both integrators
+        let net = crate::models::TanhNetwork::new(
+            3,
+            1,
+            1,
+            vec![-2.0, 1.0, 0.0, 1.0, -2.0, 1.0, 0.0, 1.0, -2.0],
+            vec![0.5, 1.0, -0.5],
+            vec![1.0, 0.0, 1.0],
+        )
+        .unwrap();
+        let grid = Grid::uniform(1.0, 0.01).unwrap();
+        let members = 11;
+        let x0: Vec<f64> = (0..members * 3)
+            .map(|k| ((k * 37) % 17) as f64 / 17.0 - 0.5)
+            .collect();
+        let input = || {
+            let times: Vec<f64> = (0..20).map(|k| k as f64 * 0.05).collect();
+            let values: Vec<f64> = (0..20).map(|k| (k as f64).sin()).collect();
+            Input::sampled(times, values, 1, crate::Hold::Zero).unwrap()
+        };
+        let opts = GramianOptions::new(vec![1e-3, 1e-2], true, false);
+        for method in [Method::rk4(), Method::dopri5(1e-8, 1e-10)] {
+            let batch = Batch::new(&net, &x0, members, None).unwrap();
+            let ws = observability_batch(&net, &mut input(), &batch, None, &grid, &method, &opts)
+                .unwrap();
+            let cs =
+                controllability_batch(&net, &mut input(), &batch, &grid, &method, &opts).unwrap();
+            assert_eq!(ws.len(), members);
+            for b in 0..members {
+                let x = &x0[3 * b..3 * b + 3];
+                let one =
+                    observability(&net, &mut input(), x, None, &grid, &method, &opts).unwrap();
+                assert_eq!(ws[b], one, "{method:?} member {b}");
+                let one = controllability(&net, &mut input(), x, &grid, &method, &opts).unwrap();
+                assert_eq!(cs[b], one, "{method:?} member {b}");
+            }
+        }
+        let bad = Batch::new(&net, &x0[..5], 2, None).unwrap_err();
+        assert!(bad.to_string().contains("x0"), "{bad}");
+        let bad = Batch::new(&net, &x0[..6], 2, Some(&[1.0, 2.0])).unwrap_err();
+        assert!(bad.to_string().contains("params"), "{bad}");
     }
 
     #[test]

@@ -196,6 +196,26 @@ impl<'a> Input<'a> {
         }
     }
 
+    /// The times in (t0, t1) at which the input may jump or kink: the sample times of a
+    /// sampled input (none for the other kinds). Dormand–Prince steps to them exactly.
+    ///
+    /// # Example
+    /// ```
+    /// use obscore::input::{Hold, Input};
+    /// let u = Input::sampled(vec![0.0, 0.5, 1.0, 1.5], vec![0.0; 4], 1, Hold::Zero).unwrap();
+    /// assert_eq!(u.breakpoints(0.0, 1.5), vec![0.5, 1.0]);
+    /// ```
+    pub fn breakpoints(&self, t0: f64, t1: f64) -> Vec<f64> {
+        match self {
+            Input::Sampled { times, .. } => times
+                .iter()
+                .copied()
+                .filter(|&s| s > t0 && s < t1)
+                .collect(),
+            _ => Vec::new(),
+        }
+    }
+
     /// Writes the lane-independent u(t) into `out` (length m). With `left` the left limit is
     /// taken at a sample time, so that a zero-order hold is the value held over the interior of
     /// a step ending there.

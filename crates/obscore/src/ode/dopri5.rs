@@ -198,20 +198,8 @@ fn worst_lane(eng: &Engine) -> usize {
     best.1
 }
 
-pub(super) fn run(
-    eng: &mut Engine,
-    grid: &Grid,
-    rtol: f64,
-    atol: f64,
-    max_steps: usize,
-    h_max: f64,
-) -> Result<()> {
-    let times = grid.times();
-    let t_end = *times.last().unwrap_or(&0.0);
-    eng.emit(0, times[0])?;
-    let mut t = times[0];
-    first_stage(eng, t)?;
-    // initial step (Hairer's d0/d1 heuristic), max over lanes
+/// Hairer's initial step from the d0/d1 heuristic, max over lanes (k_0 must be current).
+fn initial_step(eng: &Engine, rtol: f64, atol: f64) -> f64 {
     let (mut d0, mut d1) = (0.0f64, 0.0f64);
     for b in &eng.blocks {
         let l = b.lanes;
@@ -227,12 +215,34 @@ pub(super) fn run(
             d1 = d1.max((s1 / n.max(1) as f64).sqrt());
         }
     }
-    let mut h = if d0 < 1e-5 || d1 < 1e-5 {
+    if d0 < 1e-5 || d1 < 1e-5 {
         1e-6
     } else {
         0.01 * d0 / d1
-    };
-    h = h.min(h_max).min(t_end - t).max(1e-12 * t_end);
+    }
+}
+
+pub(super) fn run(
+    eng: &mut Engine,
+    grid: &Grid,
+    rtol: f64,
+    atol: f64,
+    max_steps: usize,
+    h_max: f64,
+) -> Result<()> {
+    let times = grid.times();
+    let t_end = *times.last().unwrap_or(&0.0);
+    eng.emit(0, times[0])?;
+    let mut t = times[0];
+    first_stage(eng, t)?;
+    let mut h = initial_step(eng, rtol, atol)
+        .min(h_max)
+        .min(t_end - t)
+        .max(1e-12 * t_end);
+    // the input's jumps and kinks (the samples of a Signal): steps end exactly on them and the
+    // step-size control restarts after each, so no step straddles a discontinuity of u
+    let breaks = eng.input.breakpoints(t, t_end);
+    let mut ib = 0;
     let mut next = 1;
     let mut steps = 0usize;
     let mut rejected_last = false;
@@ -241,12 +251,14 @@ pub(super) fn run(
             return Err(Error::Integration { time: t, lane: 0, state: 0, message: format!("no progress after {max_steps} steps (the problem may be stiff; try method=\"rk4\" with a small dt, or loosen rtol)") });
         }
         steps += 1;
-        let last = t + h >= t_end * (1.0 - 1e-14);
-        let h_step = if last { t_end - t } else { h };
+        // the next point the step must not cross: a breakpoint of u, or the end
+        let stop = breaks.get(ib).copied().unwrap_or(t_end);
+        let last = t + h >= stop - 1e-14 * t_end.abs().max(stop.abs());
+        let h_step = if last { stop - t } else { h };
         attempt(eng, t, h_step, rtol, atol)?;
         let err = eng.blocks.iter().fold(0.0f64, |a, b| a.max(b.err));
         if err <= 1.0 {
-            let t_new = if last { t_end } else { t + h_step };
+            let t_new = if last { stop } else { t + h_step };
             // dense output on the grid points inside the step
             while next < times.len() && times[next] < t_new {
                 let theta = (times[next] - t) / h_step;
@@ -275,8 +287,15 @@ pub(super) fn run(
                 (0.9 * err.powf(-0.2)).clamp(0.2, 10.0)
             };
             let fac = if rejected_last { fac.min(1.0) } else { fac };
-            h = (h_step * fac).min(h_max);
             rejected_last = false;
+            if last && ib < breaks.len() {
+                // past a breakpoint: restart the step-size control (no memory of rejections;
+                // the step cut short to land here does not shrink the next one)
+                ib += 1;
+                h = h.max(h_step * fac).min(h_max);
+            } else {
+                h = (h_step * fac).min(h_max);
+            }
         } else {
             let fac = if err.is_finite() {
                 (0.9 * err.powf(-0.2)).clamp(0.2, 1.0)

@@ -352,6 +352,14 @@ impl<'m, 'i, 'o> Engine<'m, 'i, 'o> {
             ));
         }
         input.check(m)?;
+        if let Some(fixed) = model.fixed_lanes() {
+            if fixed != lanes {
+                return Err(Error::value(
+                    "params",
+                    format!("the model has parameters for {fixed} lanes, integrated with {lanes}"),
+                ));
+            }
+        }
         let bl = block_lanes(model, lanes);
         let mut blocks = Vec::new();
         let mut offset = 0;
@@ -368,7 +376,7 @@ impl<'m, 'i, 'o> Engine<'m, 'i, 'o> {
                 k: (0..stages).map(|_| vec![0.0; n * l]).collect(),
                 u: vec![0.0; m * l],
                 y: vec![0.0; ny * l],
-                ws: model.workspace(l),
+                ws: model.workspace_at(offset, l),
                 err: 0.0,
                 err_lane: 0,
             });

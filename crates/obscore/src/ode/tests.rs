@@ -213,3 +213,158 @@ fn zero_order_hold_holds_over_the_whole_interval_with_substeps() {
         }
     }
 }
+
+/// ẋ = −x + u, y = x under a zero-order hold u_k = sin(3k) + k/7 sampled at t_k = k·ts, and the
+/// exact solution on the grid (each hold interval is solved in closed form).
+fn zoh_decay_case(ts: f64, t_final: f64) -> (Input<'static>, Vec<f64>, Vec<f64>) {
+    let k_max = (t_final / ts).ceil() as usize + 1;
+    let times: Vec<f64> = (0..=k_max).map(|k| k as f64 * ts).collect();
+    let values: Vec<f64> = (0..=k_max)
+        .map(|k| (3.0 * k as f64).sin() + k as f64 / 7.0)
+        .collect();
+    let input = Input::sampled(times.clone(), values.clone(), 1, crate::Hold::Zero).unwrap();
+    (input, times, values)
+}
+
+/// x(t) from x(0) = 0 for the case above: piecewise e^{−(t − t_k)} relaxations to u_k.
+fn zoh_decay_exact(times: &[f64], values: &[f64], t: f64) -> f64 {
+    let mut x = 0.0;
+    let mut k = 0;
+    while k + 1 < times.len() && times[k + 1] <= t {
+        x = values[k] + (x - values[k]) * (-(times[k + 1] - times[k])).exp();
+        k += 1;
+    }
+    values[k] + (x - values[k]) * (-(t - times[k])).exp()
+}
+
+#[test]
+fn rk4_substeps_read_the_held_sample_for_every_substep_count_and_dt() {
+    // ẋ = u (RK4 exact for a held u): every substep count 1..=10 and steps that are not dyadic;
+    // the signal is sampled at the grid points k·dt, as Grid::uniform computes them
+    let model = LinearModel::new(1, 1, 1, vec![0.0], vec![1.0], vec![1.0], vec![0.0]).unwrap();
+    for dt in [0.02, 0.03, 0.07, 0.1, 1.0 / 3.0, 0.011] {
+        let grid = Grid::uniform(2.0, dt).unwrap();
+        let times = grid.times().to_vec();
+        let values: Vec<f64> = (0..times.len()).map(|k| (k % 5) as f64 - 2.0).collect();
+        for substeps in 1..=10 {
+            let mut input =
+                Input::sampled(times.clone(), values.clone(), 1, crate::Hold::Zero).unwrap();
+            let traj = simulate(
+                &model,
+                &mut input,
+                &[0.0],
+                1,
+                &grid,
+                &Method::Rk4 { substeps },
+                true,
+            )
+            .unwrap();
+            let mut exact = 0.0;
+            for k in 0..times.len() {
+                assert!(
+                    (traj.x[k] - exact).abs() < 1e-12,
+                    "dt = {dt}, substeps = {substeps}, t = {}: {} vs {exact}",
+                    times[k],
+                    traj.x[k]
+                );
+                if k + 1 < times.len() {
+                    exact += values[k] * (times[k + 1] - times[k]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn rk4_zero_order_hold_matches_the_piecewise_closed_form() {
+    // ẋ = −x + u with u held over each grid interval: RK4's error is the smooth O(h⁴) one
+    let model = decay();
+    for dt in [0.02, 0.03, 0.07] {
+        let grid = Grid::uniform(1.0, dt).unwrap();
+        let times = grid.times().to_vec();
+        let values: Vec<f64> = (0..times.len()).map(|k| (3.0 * k as f64).sin()).collect();
+        for substeps in 1..=10 {
+            let mut input =
+                Input::sampled(times.clone(), values.clone(), 1, crate::Hold::Zero).unwrap();
+            let traj = simulate(
+                &model,
+                &mut input,
+                &[0.0],
+                1,
+                &grid,
+                &Method::Rk4 { substeps },
+                false,
+            )
+            .unwrap();
+            let h = dt / substeps as f64;
+            for (k, &t) in times.iter().enumerate() {
+                let exact = zoh_decay_exact(&times, &values, t);
+                assert!(
+                    (traj.y[k] - exact).abs() < 0.05 * h.powi(4) + 1e-14,
+                    "dt = {dt}, substeps = {substeps}, t = {t}: {} vs {exact}",
+                    traj.y[k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn dopri5_steps_to_the_samples_of_a_zero_order_hold() {
+    // without breakpoints the steps straddle the jumps of u and the error is ~1e-6 at rtol 1e-8
+    let model = decay();
+    for ts in [0.02, 0.03, 0.07, 0.25] {
+        let (mut input, times, values) = zoh_decay_case(ts, 1.0);
+        for dt in [0.01, 0.02, 0.1 / 3.0] {
+            let grid = Grid::uniform(1.0, dt).unwrap();
+            let traj = simulate(
+                &model,
+                &mut input,
+                &[0.0],
+                1,
+                &grid,
+                &Method::dopri5(1e-8, 1e-10),
+                false,
+            )
+            .unwrap();
+            let worst = grid
+                .times()
+                .iter()
+                .enumerate()
+                .map(|(k, &t)| (traj.y[k] - zoh_decay_exact(&times, &values, t)).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-8, "ts = {ts}, dt = {dt}: error {worst:e}");
+        }
+    }
+}
+
+#[test]
+fn dopri5_is_exact_for_a_held_input() {
+    // ẋ = u with a held u: exact up to rounding once no step crosses a sample time
+    let model = LinearModel::new(1, 1, 1, vec![0.0], vec![1.0], vec![1.0], vec![0.0]).unwrap();
+    let times: Vec<f64> = (0..60).map(|k| k as f64 * 0.02).collect();
+    let values: Vec<f64> = (0..60).map(|k| ((k * 7) % 5) as f64 - 2.0).collect();
+    let mut input = Input::sampled(times.clone(), values.clone(), 1, crate::Hold::Zero).unwrap();
+    let grid = Grid::uniform(1.0, 0.02).unwrap();
+    let traj = simulate(
+        &model,
+        &mut input,
+        &[0.0],
+        1,
+        &grid,
+        &Method::dopri5(1e-8, 1e-10),
+        false,
+    )
+    .unwrap();
+    let mut exact = 0.0;
+    for (k, &t) in grid.times().iter().enumerate() {
+        assert!(
+            (traj.y[k] - exact).abs() < 1e-12,
+            "t = {t}: {} vs {exact}",
+            traj.y[k]
+        );
+        if k + 1 < grid.len() {
+            exact += values[k] * (grid.times()[k + 1] - t);
+        }
+    }
+}
