@@ -86,6 +86,7 @@ enum Kind {
 }
 
 /// One channel (an output of the split, or the total): its sum and its buffered rows.
+#[derive(Clone)]
 struct Channel {
     acc: Vec<f64>,
     buf: Vec<f64>,
@@ -101,6 +102,7 @@ impl Channel {
 
 /// Accumulates Σ_k w_k DₖᵀDₖ over the grid, where Dₖ holds the rows at t_k: the pair
 /// differences of the empirical Gramians, or the output matrix of [`output_gram`].
+#[derive(Clone)]
 struct GramSum {
     kind: Kind,
     /// perturbed pairs of lanes (0 for [`Kind::Matrix`])
@@ -112,8 +114,9 @@ struct GramSum {
     stride: usize,
     /// 1/(2ε) for each scale, divided by √(number of scales); 1 for [`Kind::Matrix`]
     factor: Vec<f64>,
-    times: Vec<f64>,
-    weights: Vec<f64>,
+    /// the grid and its trapezoid weights, shared by the members of a batch
+    times: std::sync::Arc<Vec<f64>>,
+    weights: std::sync::Arc<Vec<f64>>,
     size: usize,
     rows_per_scale: usize,
     channels: usize,
@@ -205,8 +208,8 @@ impl GramSum {
             offset: 0,
             stride: lanes,
             factor,
-            times: grid.times().to_vec(),
-            weights: grid.trapezoid_weights(),
+            times: std::sync::Arc::new(grid.times().to_vec()),
+            weights: std::sync::Arc::new(grid.trapezoid_weights()),
             size,
             rows_per_scale,
             channels,
@@ -229,32 +232,38 @@ impl GramSum {
     /// each scaled by `w`; returns the number of rows written.
     fn rows(&self, z: &[f64], channel: usize, w: f64, out: &mut [f64]) -> usize {
         let (l, s, o) = (self.stride, self.size, self.offset);
-        let mut r = 0;
         let row_range = if self.split {
             channel..channel + 1
         } else {
             0..self.rows_per_scale
         };
+        let mut r = 0;
         for (c, &f) in self.factor.iter().enumerate() {
             let g = f * w;
             for a in row_range.clone() {
                 let row = &mut out[r * s..(r + 1) * s];
-                if self.kind == Kind::Matrix {
+                match self.kind {
                     // one lane: z[(a * s + b) * l + o] is Y[a, b]
-                    for (b, v) in row.iter_mut().enumerate() {
-                        *v = g * z[(a * s + b) * l + o];
+                    Kind::Matrix => {
+                        for (b, v) in row.iter_mut().enumerate() {
+                            *v = g * z[(a * s + b) * l + o];
+                        }
                     }
-                    r += 1;
-                    continue;
-                }
-                for (b, v) in row.iter_mut().enumerate() {
-                    // a: row index, b: column index
-                    let (sig, pair) = match self.kind {
-                        Kind::Controllability => (b, a),
-                        _ => (a, b),
-                    };
-                    let lp = o + 2 * (c * self.pairs + pair);
-                    *v = g * (z[sig * l + lp] - z[sig * l + lp + 1]);
+                    // row a: output a; column b: the pair of direction b (lanes 2b, 2b + 1)
+                    Kind::Observability => {
+                        let base = a * l + o + 2 * c * self.pairs;
+                        let src = &z[base..base + 2 * s];
+                        for (v, pair) in row.iter_mut().zip(src.chunks_exact(2)) {
+                            *v = g * (pair[0] - pair[1]);
+                        }
+                    }
+                    // row a: the pair of input a; column b: state b
+                    Kind::Controllability => {
+                        let lp = o + 2 * (c * self.pairs + a);
+                        for (b, v) in row.iter_mut().enumerate() {
+                            *v = g * (z[b * l + lp] - z[b * l + lp + 1]);
+                        }
+                    }
                 }
                 r += 1;
             }
@@ -567,10 +576,23 @@ impl Observer for Members {
         if self.0.len() >= 8 {
             self.0
                 .par_iter_mut()
-                .with_min_len(4)
+                .with_min_len(32)
                 .try_for_each(|g| g.observe(k, t, x, y))
         } else {
             self.0.iter_mut().try_for_each(|g| g.observe(k, t, x, y))
+        }
+    }
+    fn observe_chunk(&mut self, k0: usize, t: &[f64], x: &[f64], y: &[f64]) -> Result<()> {
+        // each member takes the whole chunk in turn, so its sums stay in cache
+        if self.0.len() >= 8 {
+            self.0
+                .par_iter_mut()
+                .with_min_len(8)
+                .try_for_each(|g| g.observe_chunk(k0, t, x, y))
+        } else {
+            self.0
+                .iter_mut()
+                .try_for_each(|g| g.observe_chunk(k0, t, x, y))
         }
     }
     fn wants_states(&self) -> bool {
@@ -598,9 +620,10 @@ fn integrate_members(
     let m: &dyn Dynamics = own.as_deref().unwrap_or(model);
     let mut x = vec![0.0; n * lanes];
     let mut sums = Vec::with_capacity(range.len());
+    let proto = make();
     for (j, b) in range.enumerate() {
         lanes_of(b, &mut x, lanes, j * per_member)?;
-        let mut g = make();
+        let mut g = proto.clone();
         g.offset = j * per_member;
         g.stride = lanes;
         sums.push(g);

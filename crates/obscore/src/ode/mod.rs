@@ -219,11 +219,27 @@ impl Method {
     }
 }
 
-/// Receives the lanes at every grid point.
-pub trait Observer {
+/// Receives the lanes at every grid point (on a thread of the rayon pool that integrates).
+pub trait Observer: Send {
     /// Called for k = 0..grid.len() with `y` (`n_outputs × lanes`) and, when
     /// [`Observer::wants_states`], `x` (`n_states × lanes`; empty otherwise).
     fn observe(&mut self, k: usize, t: f64, x: &[f64], y: &[f64]) -> Result<()>;
+
+    /// The points k0, k0 + 1, ... at the times `t` at once (fixed-step methods hand over a
+    /// chunk): `x` and `y` hold one point's arrays after another. Calls [`Observer::observe`]
+    /// for each point unless overridden.
+    fn observe_chunk(&mut self, k0: usize, t: &[f64], x: &[f64], y: &[f64]) -> Result<()> {
+        let (nx, ny) = (x.len() / t.len().max(1), y.len() / t.len().max(1));
+        for (c, &tc) in t.iter().enumerate() {
+            self.observe(
+                k0 + c,
+                tc,
+                &x[c * nx..(c + 1) * nx],
+                &y[c * ny..(c + 1) * ny],
+            )?;
+        }
+        Ok(())
+    }
 
     fn wants_states(&self) -> bool {
         false
@@ -259,6 +275,10 @@ pub(crate) struct Block {
     pub ws: Workspace,
     pub err: f64,
     pub err_lane: usize,
+    /// outputs and states of a chunk of grid points (fixed-step methods)
+    pub ybuf: Vec<f64>,
+    pub xbuf: Vec<f64>,
+    pub failure: Option<rk4::Failure>,
 }
 
 /// Which state buffer of a block an operation reads.
@@ -379,10 +399,14 @@ impl<'m, 'i, 'o> Engine<'m, 'i, 'o> {
                 ws: model.workspace_at(offset, l),
                 err: 0.0,
                 err_lane: 0,
+                ybuf: Vec::new(),
+                xbuf: Vec::new(),
+                failure: None,
             });
             offset += l;
         }
         let state_dep = input.is_state_dependent();
+        let gather_states = state_dep || observer.wants_states();
         Ok(Engine {
             model,
             input,
@@ -392,7 +416,7 @@ impl<'m, 'i, 'o> Engine<'m, 'i, 'o> {
             n,
             m,
             ny,
-            gx: vec![0.0; if state_dep { n * lanes } else { 0 }],
+            gx: vec![0.0; if gather_states { n * lanes } else { 0 }],
             gu: vec![0.0; if state_dep { m * lanes } else { 0 }],
             gy: vec![0.0; ny * lanes],
             ushared: vec![0.0; m],
@@ -505,6 +529,28 @@ pub fn integrate(
     observer: &mut dyn Observer,
 ) -> Result<()> {
     method.check()?;
+    if input.is_state_dependent() {
+        // a callback (Python) is called on the caller's thread
+        return integrate_here(model, input, x0, lanes, grid, method, observer);
+    }
+    if block_lanes(model, lanes) >= lanes {
+        // one block: nothing to split, no thread to wake
+        return integrate_here(model, input, x0, lanes, grid, method, observer);
+    }
+    // run on a thread of the pool: the blocks' joins are then work-stealing on a worker (one
+    // thread keeps everything local), not a hand-off from an outside thread at every join
+    rayon::scope(|_| integrate_here(model, input, x0, lanes, grid, method, observer))
+}
+
+fn integrate_here(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    x0: &[f64],
+    lanes: usize,
+    grid: &Grid,
+    method: &Method,
+    observer: &mut dyn Observer,
+) -> Result<()> {
     // code run before us in this thread (BLAS, faer) may have left AVX-512 state dirty, which
     // slows every libm call of the tapes (see `dense::clear_upper_registers`)
     crate::dense::clear_upper_registers();
