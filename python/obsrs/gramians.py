@@ -620,7 +620,7 @@ def empirical_observability_gramian(
     >>> s = obsrs.System("x", ["-k*x"], ["x"], params={"k": 1.0})
     >>> Ws = obsrs.empirical_observability_gramian(s, [0.0], 2.0, 1e-3, params={"k": [1, 2]})
     >>> Ws.batch, np.round(Ws[:, 0, 0], 4)
-    (2, array([0.4908, 0.2454]))
+    (2, array([0.4908, 0.2499]))
     """
     split = _split_flag(split, per_output, "per_output")
     x, single = batch_states("x0", x0, system.n_states)

@@ -44,6 +44,7 @@ from obsrs.network.placement import (
     Placement,
     minimum_sensors,
     place_sensors,
+    place_sensors_many,
 )
 
 __all__ = [
@@ -64,6 +65,7 @@ __all__ = [
     "minimum_sensors",
     "models",
     "place_sensors",
+    "place_sensors_many",
     "placement",
     "privacy",
     "sensitivity",

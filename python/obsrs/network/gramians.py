@@ -19,6 +19,7 @@ from typing import Any, Unpack
 
 import numpy as np
 
+from obsrs import _obscore
 from obsrs.gramians import EPS, GramianResult, empirical_observability_gramian
 from obsrs.inputs import UInput
 from obsrs.network.models import NetworkModel
@@ -73,6 +74,8 @@ def sensor_gramians(
     u: UInput = None,
     scales: Sequence[float] | None = None,
     running: bool = False,
+    executor: Any = None,
+    direction_chunks: int | None = None,
     **integrator: Unpack[Integrator],
 ) -> SensorGramians:
     """Compute the per-sensor Gramians W_{O,k} (6.9), (8.5) from one batched simulation.
@@ -100,6 +103,16 @@ def sensor_gramians(
         candidate k = (node, component) in node-major order.
     u, scales, running
         As :func:`obsrs.empirical_observability_gramian`; ``running`` keeps W_{O,k}(t).
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        For a network too large for one machine: the perturbed directions are split into
+        ``direction_chunks`` groups, each group's trajectories integrate on a worker (its
+        scaled output differences stay there), and the Gram products, cross terms between
+        groups included, are assembled with ``dask.array`` (Dask is needed then, and imported
+        only then). Equal to the single-machine result to rounding (bitwise with RK4 for the
+        differences; the sums run in another order). Not with ``running``.
+    direction_chunks : int, optional
+        The number of direction groups with ``executor`` (default: 2 per worker of a Dask
+        client, else 4).
     method, rtol, atol, substeps, max_steps, times
         The integrator keywords of :func:`obsrs.simulate`.
 
@@ -150,6 +163,24 @@ def sensor_gramians(
             labels = keep
     if sensed.n_outputs == 0:
         raise ValueError("there are no candidate sensors")
+    if executor is not None:
+        if running:
+            raise ValueError("running=True is not available with executor=")
+        return _distributed(
+            sensed,
+            x0,
+            t_final,
+            dt,
+            eps,
+            u,
+            directions,
+            scales,
+            labels,
+            keep,
+            executor,
+            direction_chunks,
+            integrator,
+        )
     w = empirical_observability_gramian(
         sensed,
         x0,
@@ -172,3 +203,105 @@ def sensor_gramians(
             fields["running"] = fields["running_split"].sum(axis=1)
     fields["channels"] = tuple(labels)
     return SensorGramians(**fields)
+
+
+def _differences(
+    sensed: Any,
+    x0: np.ndarray,
+    dirs: list[int],
+    epss: list[float],
+    spec: Any,
+    keep: list[int] | None,
+) -> np.ndarray:
+    """Return the scaled output differences of directions ``dirs`` (a task on a worker).
+
+    Returns D of shape (ns·N, K, len(dirs)) with D[t, k, i] = √w_t (y_k^{+i} − y_k^{−i})(t) /
+    (2ε√ns), so that W_k = Σ_t D[t, k]ᵀ D[t, k] is (8.5) averaged over the ns scales.
+    """
+    from obsrs.simulation import run
+
+    s = len(dirs)
+    x = np.repeat(np.asarray(x0, dtype=float)[None, :], 2 * s * len(epss), axis=0)
+    for c, e in enumerate(epss):
+        for j, d in enumerate(dirs):
+            x[2 * (c * s + j), d] += e
+            x[2 * (c * s + j) + 1, d] -= e
+    out = run(
+        _obscore.simulate, sensed.dynamics, np.ascontiguousarray(x), spec, False, None, eps=True
+    )
+    t = out["t"]
+    y = out["y"]  # (N, lanes, p)
+    if keep is not None:
+        y = y[:, :, keep]
+    h = np.diff(t)
+    w = np.zeros_like(t)
+    w[:-1] += 0.5 * h
+    w[1:] += 0.5 * h
+    parts = []
+    for c, e in enumerate(epss):
+        f = 1.0 / (2.0 * e * np.sqrt(len(epss)))
+        lanes = slice(2 * c * s, 2 * (c + 1) * s)
+        yc = y[:, lanes, :]
+        diff = (yc[:, 0::2, :] - yc[:, 1::2, :]) * f  # (N, s, K)
+        parts.append(np.sqrt(w)[:, None, None] * diff)
+    return np.ascontiguousarray(np.concatenate(parts).transpose(0, 2, 1))
+
+
+def _distributed(
+    sensed: Any,
+    x0: Any,
+    t_final: float,
+    dt: float,
+    eps: float,
+    u: UInput,
+    directions: Sequence[Any] | None,
+    scales: Sequence[float] | None,
+    labels: list[Any],
+    keep: list[int] | None,
+    executor: Any,
+    direction_chunks: int | None,
+    integrator: dict[str, Any],
+) -> SensorGramians:
+    """sensor_gramians with the directions over workers and the Gram products in dask.array."""
+    import dask
+    import dask.array as da
+
+    from obsrs.batch import chunk_slices
+    from obsrs.gramians import _directions, _eps_list, state_labels
+    from obsrs.simulation import run_spec, state_vector
+
+    x = state_vector("x0", x0, sensed.n_states)
+    dirs = _directions(sensed, directions) or list(range(sensed.n_states))
+    epss = _eps_list(eps, scales)
+    spec = run_spec(sensed, t_final, dt, u, **integrator)
+    if direction_chunks is None:
+        info = getattr(executor, "scheduler_info", None)
+        workers = len(info().get("workers", {})) if callable(info) else 2
+        direction_chunks = 2 * max(workers, 1)
+    groups = [dirs[sl] for sl in chunk_slices(len(dirs), direction_chunks)]
+    nt, k = len(spec.t) * len(epss), len(labels)
+    blocks = [
+        da.from_delayed(
+            dask.delayed(_differences, pure=True)(sensed, x, g, epss, spec, keep),
+            shape=(nt, k, len(g)),
+            dtype=float,
+        )
+        for g in groups
+    ]
+    D = da.concatenate(blocks, axis=2)  # (ns·N, K, s), chunked by direction group
+    split = da.einsum("tki,tkj->kij", D, D)
+    (split,) = dask.compute(split, scheduler=executor)
+    split = 0.5 * (split + split.transpose(0, 2, 1))
+    names = state_labels(sensed)
+    return SensorGramians(
+        W=split.sum(axis=0),
+        t=np.asarray(spec.t, dtype=float),
+        kind="observability",
+        directions=tuple(dirs),
+        labels=tuple(names[d] for d in dirs),
+        channels=tuple(labels),
+        eps=tuple(epss),
+        method=integrator["method"],
+        split=split,
+        primary="split",
+    )

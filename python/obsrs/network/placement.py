@@ -27,7 +27,7 @@ import math
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +43,7 @@ __all__ = [
     "Placement",
     "minimum_sensors",
     "place_sensors",
+    "place_sensors_many",
 ]
 
 #: The placement algorithms, the valid values of ``method`` (``METHODS`` is its deprecated
@@ -758,3 +759,74 @@ def _minimum_sensors(
     # Unreachable in exact arithmetic (the full set reaches max_cost); kept for safety.
     res = _from_dict(full.greedy(swap=False), method)
     return MinimumSensors(None, res, tried, False)
+
+
+def _place_one(gramians: Any, r: float, method: str, options: dict[str, Any]) -> Placement:
+    """One placement problem (a task of :func:`place_sensors_many`)."""
+    return place_sensors(gramians, r, method, **options)
+
+
+def place_sensors_many(
+    problems: Sequence[Any],
+    r: float | Sequence[float],
+    method: str = "branch-and-bound",
+    weights: Any = None,
+    *,
+    executor: Any = None,
+    time_limit: float | None = 60.0,
+    max_iter: int | None = None,
+    gap_tol: float = 1e-6,
+    singular_tol: float = _obscore.SINGULAR_TOL,
+    max_subsets: int = 10_000_000,
+) -> list[Placement]:
+    """Solve many independent placement problems (6.10), on ``executor`` when one is given.
+
+    Parameters
+    ----------
+    problems : sequence
+        The per-sensor Gramians of each problem, as :func:`place_sensors` takes them.
+    r : int, float or sequence
+        The number of sensors (or budget), one for all problems or one per problem.
+    method, weights : optional
+        As :func:`place_sensors`, the same for every problem.
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Where the problems run, one task each (a placement search is long enough to be worth
+        a task); without it they run here one after another.
+    time_limit, max_iter, gap_tol, singular_tol, max_subsets
+        As :func:`place_sensors`, for each problem.
+
+    Returns
+    -------
+    list of Placement
+        In the order of ``problems``; the same as :func:`place_sensors` on each.
+
+    Raises
+    ------
+    ValueError
+        When ``r`` has another length than ``problems``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from obsrs.network import place_sensors_many
+    >>> stacks = [np.array([np.diag(v) for v in np.eye(3) * k]) for k in (1.0, 2.0)]
+    >>> [p.nodes for p in place_sensors_many(stacks, 3)]
+    [(0, 1, 2), (0, 1, 2)]
+    """
+    from obsrs.batch import map_chunks
+
+    rs = list(r) if isinstance(r, Sequence) else [r] * len(problems)
+    if len(rs) != len(problems):
+        raise ValueError(f"r has {len(rs)} entries for {len(problems)} problems")
+    options = dict(
+        weights=weights,
+        time_limit=time_limit,
+        max_iter=max_iter,
+        gap_tol=gap_tol,
+        singular_tol=singular_tol,
+        max_subsets=max_subsets,
+    )
+    pieces = [(g, ri, method, options) for g, ri in zip(problems, rs, strict=True)]
+    if executor is None:
+        return [_place_one(*p) for p in pieces]
+    return map_chunks(executor, _place_one, pieces)
