@@ -308,7 +308,49 @@ impl GramSum {
     }
 }
 
+impl GramSum {
+    /// The points of a chunk without a running Gramian: the rows of each point go straight to
+    /// the channel buffers (the per-point path of [`Observer::observe`], without its set-up).
+    fn total_chunk(&mut self, k0: usize, y: &[f64], count: usize) {
+        let s = self.size;
+        let per = y.len() / count.max(1);
+        let mut chans = std::mem::take(&mut self.chans);
+        for (ch, c) in chans.iter_mut().enumerate() {
+            for p in 0..count {
+                let w = self.weights[k0 + p].sqrt();
+                let r = self.rows(&y[p * per..(p + 1) * per], ch, w, &mut c.buf[c.rows * s..]);
+                c.rows += r;
+                if c.rows + r > self.cap_rows {
+                    c.flush(s);
+                }
+            }
+        }
+        self.chans = chans;
+    }
+}
+
 impl Observer for GramSum {
+    fn observe_chunk(&mut self, k0: usize, t: &[f64], x: &[f64], y: &[f64]) -> Result<()> {
+        let z = match self.kind {
+            Kind::Controllability => x,
+            _ => y,
+        };
+        if !self.running && self.chans.len() < 16 {
+            self.total_chunk(k0, z, t.len());
+            return Ok(());
+        }
+        let (nx, ny) = (x.len() / t.len().max(1), y.len() / t.len().max(1));
+        for (c, &tc) in t.iter().enumerate() {
+            self.observe(
+                k0 + c,
+                tc,
+                &x[c * nx..(c + 1) * nx],
+                &y[c * ny..(c + 1) * ny],
+            )?;
+        }
+        Ok(())
+    }
+
     fn observe(&mut self, k: usize, _t: f64, x: &[f64], y: &[f64]) -> Result<()> {
         let z = match self.kind {
             Kind::Controllability => x,
