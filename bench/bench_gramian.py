@@ -216,6 +216,135 @@ def case_sparse2000(quick):
     )
 
 
+def hnm_case(n, native, quick):
+    """emgr's hnm benchmark network: x' = A·tanh(x) + B·u, A = √n·tridiag(1, −2, 1),
+    B = tanh(1..n), C = Bᵀ, x0 = 0, T = 1, dt = 0.01, ε = 1e-2, all 2n lanes, RK4 (u = 0 for
+    the observability Gramian, as emgr's default nominal input)."""
+    A = np.sqrt(n) * tridiag(n)
+    Ad = A.toarray()
+    b = np.tanh(np.arange(1, n + 1))
+    C = b[None, :]
+    if native:
+        system = obsrs.models.tanh_network(Ad, b[:, None], C)
+    else:
+        xs = [f"x{i}" for i in range(n)]
+        f = []
+        for i in range(n):
+            terms = [f"({float(A[i, j])!r})*tanh({xs[j]})" for j in A[i].indices]
+            f.append(" + ".join(terms) + f" + ({float(b[i])!r})*u")
+        system = obsrs.System(
+            xs, f, [" + ".join(f"({float(b[i])!r})*{xs[i]}" for i in range(n))], inputs="u"
+        )
+    Am = Ad if native else A
+
+    def rhs(X):
+        return Am @ np.tanh(X)
+
+    def rhs1(_, x):
+        return Am @ np.tanh(x)
+
+    return dict(
+        name=f"hnm (emgr), n={n}, " + ("native tanh_network" if native else "System (tape)"),
+        system=system,
+        x0=np.zeros(n),
+        T=1.0,
+        dt=0.01,
+        eps=1e-2,
+        numpy=(rhs, lambda X: C @ X),
+        scipy=(rhs1, lambda Y: C @ Y),
+        scipy_tol=(1e-8, 1e-10),
+        subset=4,
+        repeats=20 if n <= 64 else 5,
+        hnm=n,
+    )
+
+
+_THREAD_PROBE = """
+import sys, time, numpy as np
+sys.path.insert(0, {bench!r})
+import bench_gramian as bg
+c = bg.hnm_case({n}, {native}, False)
+f = lambda: bg.obsrs.empirical_observability_gramian(c["system"], c["x0"], c["T"], c["dt"],
+                                                     eps=c["eps"])
+f()
+print(bg.best_of(f, c["repeats"])[0])
+"""
+
+
+def threads_time(n, native, threads):
+    """Best time of the hnm Gramian in a fresh process with RAYON_NUM_THREADS = threads."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = _THREAD_PROBE.format(bench=str(Path(__file__).resolve().parent), n=n, native=native)
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def run_hnm(n, quick, emgr_path):
+    """The hnm case at n: obsrs tape and native, NumPy all lanes, 2 vs 1 threads, emgr."""
+    import os
+
+    tape, nat = hnm_case(n, False, quick), hnm_case(n, True, quick)
+    t = obsrs.time_grid(tape["T"], tape["dt"])
+    dirs = list(range(n))
+    times = {}
+    for name, c in (("tape", tape), ("native", nat)):
+        _ = c["system"].dynamics
+        times[name], W = best_of(
+            lambda c=c: obsrs.empirical_observability_gramian(
+                c["system"], c["x0"], c["T"], c["dt"], eps=c["eps"]
+            ),
+            c["repeats"],
+        )
+    t_np, W_np = best_of(lambda: numpy_rk4_gramian(*tape["numpy"], tape["x0"], 1e-2, t, dirs), 3)
+    err = rel_err(np.asarray(W), W_np)
+    one = threads_time(n, False, 1)
+    two = threads_time(n, False, 2)
+    print(f"\nhnm (emgr), n={n}: {2 * n} lanes, {t.size} grid points, RK4; load {os.getloadavg()}")
+    print(f"  NumPy all lanes       {t_np * 1e3:9.2f} ms")
+    print(
+        f"  obsrs System (tape)   {times['tape'] * 1e3:9.2f} ms   "
+        f"NumPy/tape {t_np / times['tape']:6.2f}x"
+    )
+    print(
+        f"  obsrs native          {times['native'] * 1e3:9.2f} ms   NumPy/native "
+        f"{t_np / times['native']:6.2f}x   tape/native {times['tape'] / times['native']:5.2f}x"
+        f"   (|native - NumPy| {err:.1e})"
+    )
+    print(
+        f"  tape, fresh process   1 thread {one * 1e3:8.2f} ms, 2 threads {two * 1e3:8.2f} ms"
+        f"   (1 thread)/(2 threads) {one / two:5.2f}x"
+    )
+    if emgr_path:
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("emgr", emgr_path)
+        emgr = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(emgr)
+        A = np.sqrt(n) * tridiag(n).toarray()
+        b = np.tanh(np.arange(1, n + 1))
+
+        def f(x, u, p, t):
+            return A @ np.tanh(x) + b[:, None] * u if np.ndim(x) > 1 else A @ np.tanh(x) + b * u
+
+        def g(x, u, p, t):
+            return b @ x
+
+        t_em, _ = best_of(
+            lambda: emgr.emgr(f, g, [1, n, 1], [0.01, 1.0], "o", xs=np.zeros((n, 1))), 1
+        )
+        print(
+            f"  emgr port             {t_em * 1e3:9.2f} ms   emgr/tape {t_em / times['tape']:6.1f}x"
+        )
+    print(f"  load {os.getloadavg()}")
+
+
 def run_case(c):
     system, x0, T, dt, eps = c["system"], c["x0"], c["T"], c["dt"], c["eps"]
     dirs = c.get("dirs")
@@ -269,8 +398,10 @@ def main():
     parser.add_argument("--quick", action="store_true", help="smaller sizes for a fast check")
     parser.add_argument(
         "--cases",
-        default="small,tridiag64,tridiag64native,tridiag256,tridiag256native,sparse2000",
+        default="small,tridiag64,tridiag64native,tridiag256,tridiag256native,sparse2000,"
+        "hnm16,hnm64,hnm256",
     )
+    parser.add_argument("--emgr", default=None, help="path to emgr's py/emgr.py (optional)")
     args = parser.parse_args()
     builders = {
         "small": lambda: case_small(args.quick),
@@ -289,7 +420,10 @@ def main():
         blas = "unknown (pip install threadpoolctl to report it)"
     print(f"NumPy BLAS: {blas}")
     for name in args.cases.split(","):
-        run_case(builders[name]())
+        if name.startswith("hnm"):
+            run_hnm(int(name[3:]), args.quick, args.emgr)
+        else:
+            run_case(builders[name]())
 
 
 if __name__ == "__main__":
