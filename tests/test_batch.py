@@ -163,3 +163,20 @@ def test_integration_error_from_a_task_reaches_the_caller(monkeypatch):
     s = obsrs.System("x", ["x**2"], ["x"])
     with ThreadPoolExecutor(2) as ex, pytest.raises(obsrs.IntegrationError):
         obsrs.empirical_observability_gramian(s, [[0.1], [2.0], [0.2]], 2.0, 0.01, executor=ex)
+
+
+def test_codistribution_along_a_batch_is_the_single_calls(pendulum):
+    from obsrs.lie import codistribution_along
+
+    x0 = _states(3, 2, seed=7)
+    ks = [1.0, 2.0, 3.0]
+    many = codistribution_along(pendulum, x0, 1.0, 0.05, u=0.3, params={"k": ks})
+    assert isinstance(many, list) and len(many) == 3
+    for b, k in enumerate(ks):
+        one = codistribution_along(pendulum.with_params(k=k), x0[b], 1.0, 0.05, u=0.3)
+        np.testing.assert_array_equal(many[b].truncated, one.truncated)
+        np.testing.assert_array_equal(many[b].kappa, one.kappa)
+    plain = codistribution_along(pendulum, x0, 1.0, 0.05, u=0.3)
+    np.testing.assert_array_equal(
+        plain[1].abs_det, codistribution_along(pendulum, x0[1], 1.0, 0.05, u=0.3).abs_det
+    )

@@ -96,3 +96,30 @@ def nominal_trajectory(
     sim_system, sim_u = (closed_loop(system, law), None) if law is not None else (system, u)
     horizon = (1.0 if t_final is None else t_final, 1.0 if dt is None else dt)
     return sim_system.simulate(x, *horizon, u=sim_u, **integrator)
+
+
+def nominal_batch(
+    system: Any, x0: Any, t_final: Any, dt: Any, u: Any, params: Any, integrator: dict[str, Any]
+) -> tuple[Any, list[Any]]:
+    """Simulate a batch x0 (B, n) in one call (a symbolic law in closed loop).
+
+    Returns the simulation (states (N, B, n)) and the system of each member (its parameters
+    from ``params``, see :func:`obsrs.batch.param_matrix`).
+    """
+    from obsrs.batch import batch_states, param_matrix
+    from obsrs.simulation import simulate
+
+    if integrator.get("times") is None and (t_final is None or dt is None):
+        raise TypeError("t_final and dt are required (or an explicit grid times=)")
+    x, single = batch_states("x0", x0, system.n_states)
+    pm = param_matrix(system, params, None if single else x.shape[0])
+    if single and pm is not None:
+        x = np.repeat(x, pm.shape[0], axis=0)
+    law = input_law(system, u) if system.n_inputs else None
+    sim_system, sim_u = (closed_loop(system, law), None) if law is not None else (system, u)
+    horizon = (1.0 if t_final is None else t_final, 1.0 if dt is None else dt)
+    sim = simulate(sim_system, x, *horizon, u=sim_u, params=pm, **integrator)
+    if pm is None:
+        return sim, [system] * x.shape[0]
+    names = list(system.params)
+    return sim, [system.with_params(**dict(zip(names, row, strict=True))) for row in pm]

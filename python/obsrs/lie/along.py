@@ -30,7 +30,7 @@ from obsrs.lie._setup import prepare
 from obsrs.lie.codistribution import RowLabel, observability_codistribution
 from obsrs.lie.generic import generic_rank
 from obsrs.measures import _tolerance, matrix_condition, matrix_rank
-from obsrs.simulation import Integrator, integrates
+from obsrs.simulation import Integrator, SimulationResult, integrates
 
 __all__ = ["AlongTrajectory", "codistribution_along", "codistribution_on"]
 
@@ -240,8 +240,9 @@ def codistribution_along(
     tol: float | None = None,
     seed: int | None = None,
     t: Any = None,
+    params: Any = None,
     **integrator: Unpack[Integrator],
-) -> AlongTrajectory:
+) -> AlongTrajectory | list[AlongTrajectory]:
     """Return dO along the trajectory from x0: dO′, |det dO′|, κ(dO′) and M of Proposition 1.
 
     Simulates ``system`` from ``x0`` on the grid 0, dt, ..., t_final (or ``times``) under ``u``
@@ -251,8 +252,9 @@ def codistribution_along(
     ----------
     system : obsrs.System
         A sympy-described system.
-    x0 : array_like, shape (n,)
-        The initial state.
+    x0 : array_like, shape (n,) or (B, n)
+        The initial state, or a batch of B: their trajectories are simulated in one call and
+        the result is a list of B :class:`AlongTrajectory`, member b the single call's.
     t_final, dt : float
         Horizon and output grid; not needed with ``times``.
     u : optional
@@ -265,11 +267,14 @@ def codistribution_along(
         The integrator keywords of :func:`obsrs.simulate`.
     t : array_like, optional
         Deprecated form only: the times of an array trajectory.
+    params : array_like (B, q) or mapping, optional
+        Parameters per batch member (:mod:`obsrs.batch`): per-lane values in the simulation,
+        and each member's rows evaluated with its own values.
 
     Returns
     -------
-    AlongTrajectory
-        On the simulation's grid 0, dt, ..., t_final (or ``times``).
+    AlongTrajectory or list of AlongTrajectory
+        On the simulation's grid 0, dt, ..., t_final (or ``times``); a list for a batch.
 
     Raises
     ------
@@ -293,6 +298,22 @@ def codistribution_along(
     >>> bool(abs(a.abs_det[-1] - 0.5 * np.exp(-1.0)) < 1e-6)
     True
     """
+    batch = np.ndim(x0) == 2 and t is None and not hasattr(x0, "t")
+    if batch and (dt is not None or integrator.get("times") is not None) or params is not None:
+        prepare(system, "generic", input_derivatives, "codistribution_along")
+        sim, members = _along.nominal_batch(system, x0, t_final, dt, u, params, integrator)
+        return [
+            codistribution_on(
+                sb,
+                SimulationResult(t=sim.t, x=sim.x[:, b], y=sim.y[:, b]),
+                u=u,
+                order=order,
+                input_derivatives=input_derivatives,
+                tol=tol,
+                seed=seed,
+            )
+            for b, sb in enumerate(members)
+        ]
     if _along.is_trajectory(x0, t):
         u = _along.legacy_call("codistribution_along", "codistribution_on", t_final, dt, u)
         return codistribution_on(
