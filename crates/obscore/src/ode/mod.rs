@@ -246,6 +246,9 @@ pub trait Observer: Send {
     }
 }
 
+/// The least work (lane-state evaluations) for which the blocks of a call run in parallel.
+pub const PARALLEL_WORK: usize = 16_384;
+
 /// Lanes per block. The model's scratch (a tape's register file) is what the evaluation reads
 /// at random, so a block keeps it within about 1 MiB; states and stages are streamed. Larger
 /// blocks amortise the per-instruction dispatch of a tape, but a batch is split into at least
@@ -423,13 +426,26 @@ impl<'m, 'i, 'o> Engine<'m, 'i, 'o> {
         })
     }
 
-    /// Runs `f` on every block, in parallel when there is more than one.
+    /// Runs `f` on every block, in parallel when there is more than one and the call is worth
+    /// a join (a stage's worth of work over the batch, see [`Engine::for_blocks_work`]).
     pub fn for_blocks<F>(&mut self, f: F)
     where
         F: Fn(&mut Block) + Sync + Send,
     {
-        if self.blocks.len() == 1 {
-            f(&mut self.blocks[0]);
+        let work = self.lanes * self.n.max(1);
+        self.for_blocks_work(work, f)
+    }
+
+    /// Runs `f` on every block, in parallel only when there is more than one block and `work`
+    /// (lane-state evaluations in the call) is at least [`PARALLEL_WORK`]: a join costs
+    /// microseconds, a lane-state evaluation nanoseconds. The blocks are the same either way,
+    /// so this changes no result.
+    pub fn for_blocks_work<F>(&mut self, work: usize, f: F)
+    where
+        F: Fn(&mut Block) + Sync + Send,
+    {
+        if self.blocks.len() == 1 || work < PARALLEL_WORK {
+            self.blocks.iter_mut().for_each(f);
         } else {
             self.blocks.par_iter_mut().for_each(f);
         }

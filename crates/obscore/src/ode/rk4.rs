@@ -102,7 +102,8 @@ pub(super) fn run(eng: &mut Engine, grid: &Grid, substeps: usize) -> Result<()> 
             }
         }
         let us = &us;
-        eng.for_blocks(|b| {
+        let work = (end - k) * substeps * 4 * lanes * n.max(1);
+        eng.for_blocks_work(work, |b| {
             b.failure = None;
             for (c, i) in (k..end).enumerate() {
                 let (t0, t1) = (times[i - 1], times[i]);
