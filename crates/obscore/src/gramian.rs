@@ -609,6 +609,9 @@ impl<'a> Batch<'a> {
     }
 }
 
+/// Writes member b's perturbed lanes into the state-major start `x` (`n × stride`) at `offset`.
+type LanesOf<'a> = dyn Fn(usize, &mut [f64], usize, usize) -> Result<()> + Sync + 'a;
+
 /// Observes a batch: each member's [`GramSum`] reads its own lanes of the shared outputs.
 struct Members(Vec<GramSum>);
 
@@ -654,7 +657,7 @@ fn integrate_members(
     grid: &Grid,
     method: &Method,
     make: &(dyn Fn() -> GramSum + Sync),
-    lanes_of: &(dyn Fn(usize, &mut [f64], usize, usize) -> Result<()> + Sync),
+    lanes_of: &LanesOf<'_>,
 ) -> Result<Vec<Gramian>> {
     let n = model.n_states();
     let lanes = range.len() * per_member;
@@ -690,7 +693,7 @@ fn run_batch(
     grid: &Grid,
     method: &Method,
     make: &(dyn Fn() -> GramSum + Sync),
-    lanes_of: &(dyn Fn(usize, &mut [f64], usize, usize) -> Result<()> + Sync),
+    lanes_of: &LanesOf<'_>,
 ) -> Result<Vec<Gramian>> {
     let all = 0..batch.members;
     if batch.members == 1 || matches!(method, Method::Rk4 { .. }) || input.try_clone().is_none() {
