@@ -102,9 +102,10 @@ def main():
         f"   (relative difference {err:.1e})"
     )
     if args.executor:
+        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(2) as ex:
+        with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
             obsrs.empirical_observability_gramian(cl, x0[:4], T, dt, eps=eps, executor=ex)
             t_ex, We = best_of(
                 lambda: obsrs.empirical_observability_gramian(cl, x0, T, dt, eps=eps, executor=ex),

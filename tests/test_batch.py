@@ -180,3 +180,13 @@ def test_codistribution_along_a_batch_is_the_single_calls(pendulum):
     np.testing.assert_array_equal(
         plain[1].abs_det, codistribution_along(pendulum, x0[1], 1.0, 0.05, u=0.3).abs_det
     )
+
+
+def test_a_forking_process_pool_is_refused(closed_loop):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ex = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
+    with pytest.raises(ValueError, match="spawn"):
+        obsrs.empirical_observability_gramian(closed_loop, np.zeros((2, 2)), T, DT, executor=ex)
+    ex.shutdown()

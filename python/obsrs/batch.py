@@ -240,6 +240,9 @@ def map_chunks(executor: Any, fn: Callable[..., Any], pieces: list[tuple[Any, ..
     ------
     TypeError
         When ``executor`` has no ``submit``.
+    ValueError
+        For a ``ProcessPoolExecutor`` that forks its workers (they would inherit the Rust
+        thread pool without its threads).
 
     Examples
     --------
@@ -253,6 +256,13 @@ def map_chunks(executor: Any, fn: Callable[..., Any], pieces: list[tuple[Any, ..
         raise TypeError(
             "executor must be a concurrent.futures.Executor or a dask.distributed.Client "
             f"(something with submit), got {type(executor).__name__}"
+        )
+    ctx = getattr(executor, "_mp_context", None)
+    if ctx is not None and ctx.get_start_method() == "fork":
+        raise ValueError(
+            "a ProcessPoolExecutor must start its workers with 'spawn' or 'forkserver' "
+            "(ProcessPoolExecutor(mp_context=multiprocessing.get_context('spawn'))): a forked "
+            "worker inherits the Rust thread pool without its threads and would hang"
         )
     futures = [submit(fn, *args) for args in pieces]
     try:
