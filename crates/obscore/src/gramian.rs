@@ -86,6 +86,7 @@ enum Kind {
 }
 
 /// One channel (an output of the split, or the total): its sum and its buffered rows.
+#[derive(Clone)]
 struct Channel {
     acc: Vec<f64>,
     buf: Vec<f64>,
@@ -101,16 +102,21 @@ impl Channel {
 
 /// Accumulates Σ_k w_k DₖᵀDₖ over the grid, where Dₖ holds the rows at t_k: the pair
 /// differences of the empirical Gramians, or the output matrix of [`output_gram`].
+#[derive(Clone)]
 struct GramSum {
     kind: Kind,
     /// perturbed pairs of lanes (0 for [`Kind::Matrix`])
     pairs: usize,
     signal: usize,
-    lanes: usize,
+    /// where this sum's lanes start in the observed batch, and the batch's lane count (the
+    /// stride of a signal row): a batch of Gramians shares one integration
+    offset: usize,
+    stride: usize,
     /// 1/(2ε) for each scale, divided by √(number of scales); 1 for [`Kind::Matrix`]
     factor: Vec<f64>,
-    times: Vec<f64>,
-    weights: Vec<f64>,
+    /// the grid and its trapezoid weights, shared by the members of a batch
+    times: std::sync::Arc<Vec<f64>>,
+    weights: std::sync::Arc<Vec<f64>>,
     size: usize,
     rows_per_scale: usize,
     channels: usize,
@@ -199,10 +205,11 @@ impl GramSum {
             kind,
             pairs,
             signal,
-            lanes,
+            offset: 0,
+            stride: lanes,
             factor,
-            times: grid.times().to_vec(),
-            weights: grid.trapezoid_weights(),
+            times: std::sync::Arc::new(grid.times().to_vec()),
+            weights: std::sync::Arc::new(grid.trapezoid_weights()),
             size,
             rows_per_scale,
             channels,
@@ -224,33 +231,39 @@ impl GramSum {
     /// Writes the difference rows of point `z` (signal × lanes) for `channel` into `out`,
     /// each scaled by `w`; returns the number of rows written.
     fn rows(&self, z: &[f64], channel: usize, w: f64, out: &mut [f64]) -> usize {
-        let (l, s) = (self.lanes, self.size);
-        let mut r = 0;
+        let (l, s, o) = (self.stride, self.size, self.offset);
         let row_range = if self.split {
             channel..channel + 1
         } else {
             0..self.rows_per_scale
         };
+        let mut r = 0;
         for (c, &f) in self.factor.iter().enumerate() {
             let g = f * w;
             for a in row_range.clone() {
                 let row = &mut out[r * s..(r + 1) * s];
-                if self.kind == Kind::Matrix {
-                    // one lane: z[a * s + b] is Y[a, b]
-                    for (o, &y) in row.iter_mut().zip(&z[a * s..(a + 1) * s]) {
-                        *o = g * y;
+                match self.kind {
+                    // one lane: z[(a * s + b) * l + o] is Y[a, b]
+                    Kind::Matrix => {
+                        for (b, v) in row.iter_mut().enumerate() {
+                            *v = g * z[(a * s + b) * l + o];
+                        }
                     }
-                    r += 1;
-                    continue;
-                }
-                for (b, o) in row.iter_mut().enumerate() {
-                    // a: row index, b: column index
-                    let (sig, pair) = match self.kind {
-                        Kind::Controllability => (b, a),
-                        _ => (a, b),
-                    };
-                    let lp = 2 * (c * self.pairs + pair);
-                    *o = g * (z[sig * l + lp] - z[sig * l + lp + 1]);
+                    // row a: output a; column b: the pair of direction b (lanes 2b, 2b + 1)
+                    Kind::Observability => {
+                        let base = a * l + o + 2 * c * self.pairs;
+                        let src = &z[base..base + 2 * s];
+                        for (v, pair) in row.iter_mut().zip(src.chunks_exact(2)) {
+                            *v = g * (pair[0] - pair[1]);
+                        }
+                    }
+                    // row a: the pair of input a; column b: state b
+                    Kind::Controllability => {
+                        let lp = o + 2 * (c * self.pairs + a);
+                        for (b, v) in row.iter_mut().enumerate() {
+                            *v = g * (z[b * l + lp] - z[b * l + lp + 1]);
+                        }
+                    }
                 }
                 r += 1;
             }
@@ -295,13 +308,55 @@ impl GramSum {
     }
 }
 
+impl GramSum {
+    /// The points of a chunk without a running Gramian: the rows of each point go straight to
+    /// the channel buffers (the per-point path of [`Observer::observe`], without its set-up).
+    fn total_chunk(&mut self, k0: usize, y: &[f64], count: usize) {
+        let s = self.size;
+        let per = y.len() / count.max(1);
+        let mut chans = std::mem::take(&mut self.chans);
+        for (ch, c) in chans.iter_mut().enumerate() {
+            for p in 0..count {
+                let w = self.weights[k0 + p].sqrt();
+                let r = self.rows(&y[p * per..(p + 1) * per], ch, w, &mut c.buf[c.rows * s..]);
+                c.rows += r;
+                if c.rows + r > self.cap_rows {
+                    c.flush(s);
+                }
+            }
+        }
+        self.chans = chans;
+    }
+}
+
 impl Observer for GramSum {
+    fn observe_chunk(&mut self, k0: usize, t: &[f64], x: &[f64], y: &[f64]) -> Result<()> {
+        let z = match self.kind {
+            Kind::Controllability => x,
+            _ => y,
+        };
+        if !self.running && self.chans.len() < 16 {
+            self.total_chunk(k0, z, t.len());
+            return Ok(());
+        }
+        let (nx, ny) = (x.len() / t.len().max(1), y.len() / t.len().max(1));
+        for (c, &tc) in t.iter().enumerate() {
+            self.observe(
+                k0 + c,
+                tc,
+                &x[c * nx..(c + 1) * nx],
+                &y[c * ny..(c + 1) * ny],
+            )?;
+        }
+        Ok(())
+    }
+
     fn observe(&mut self, k: usize, _t: f64, x: &[f64], y: &[f64]) -> Result<()> {
         let z = match self.kind {
             Kind::Controllability => x,
             _ => y,
         };
-        debug_assert_eq!(z.len(), self.signal * self.lanes);
+        debug_assert_eq!(z.len(), self.signal * self.stride);
         let s = self.size;
         if !self.running {
             let w = self.weights[k].sqrt();
@@ -388,22 +443,9 @@ fn check_options(opts: &GramianOptions) -> Result<()> {
     Ok(())
 }
 
-/// Empirical observability Gramian (2.30) at `x0` under `input`, perturbing the states listed
-/// in `directions` (all when `None`); the result is `s × s` with s = number of directions.
-pub fn observability(
-    model: &dyn Dynamics,
-    input: &mut Input<'_>,
-    x0: &[f64],
-    directions: Option<&[usize]>,
-    grid: &Grid,
-    method: &Method,
-    opts: &GramianOptions,
-) -> Result<Gramian> {
-    check_options(opts)?;
-    let n = model.n_states();
-    crate::error::check_len("x0", x0.len(), n)?;
-    let all: Vec<usize> = (0..n).collect();
-    let dirs = directions.unwrap_or(&all);
+/// The checked directions (all states when `None`).
+fn check_directions(n: usize, directions: Option<&[usize]>) -> Result<Vec<usize>> {
+    let dirs: Vec<usize> = directions.map_or_else(|| (0..n).collect(), |d| d.to_vec());
     if dirs.is_empty() {
         return Err(Error::value(
             "directions",
@@ -416,21 +458,318 @@ pub fn observability(
             format!("state index {d} is out of range for {n} states"),
         ));
     }
+    Ok(dirs)
+}
+
+/// Writes the ±ε eᵢ perturbed copies of `x0` into lanes `offset..offset + 2·s·scales` of the
+/// state-major batch `x` (`n × stride`).
+fn perturb_directions(
+    x: &mut [f64],
+    stride: usize,
+    offset: usize,
+    x0: &[f64],
+    dirs: &[usize],
+    eps: &[f64],
+) {
+    let l1 = 2 * dirs.len() * eps.len();
+    for (i, &v) in x0.iter().enumerate() {
+        x[i * stride + offset..i * stride + offset + l1].fill(v);
+    }
     let s = dirs.len();
-    let lanes = 2 * s * opts.eps.len();
-    let mut x = lanes::broadcast(x0, lanes);
-    for (c, &e) in opts.eps.iter().enumerate() {
+    for (c, &e) in eps.iter().enumerate() {
         for (p, &d) in dirs.iter().enumerate() {
-            let lp = 2 * (c * s + p);
-            x[d * lanes + lp] += e;
-            x[d * lanes + lp + 1] -= e;
+            let lp = offset + 2 * (c * s + p);
+            x[d * stride + lp] += e;
+            x[d * stride + lp + 1] -= e;
         }
     }
+}
+
+/// Writes the impulse-response starts x₀ ± ε gⱼ(x₀) into lanes `offset..offset + 2·m·scales`
+/// of the state-major batch `x` (`n × stride`); `g` is `n × m` row-major.
+fn perturb_inputs(
+    x: &mut [f64],
+    stride: usize,
+    offset: usize,
+    x0: &[f64],
+    g: &[f64],
+    m: usize,
+    eps: &[f64],
+) {
+    let l1 = 2 * m * eps.len();
+    for (i, &v) in x0.iter().enumerate() {
+        x[i * stride + offset..i * stride + offset + l1].fill(v);
+    }
+    for (c, &e) in eps.iter().enumerate() {
+        for j in 0..m {
+            let lp = offset + 2 * (c * m + j);
+            for i in 0..x0.len() {
+                x[i * stride + lp] += e * g[i * m + j];
+                x[i * stride + lp + 1] -= e * g[i * m + j];
+            }
+        }
+    }
+}
+
+/// Empirical observability Gramian (2.30) at `x0` under `input`, perturbing the states listed
+/// in `directions` (all when `None`); the result is `s × s` with s = number of directions.
+pub fn observability(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    x0: &[f64],
+    directions: Option<&[usize]>,
+    grid: &Grid,
+    method: &Method,
+    opts: &GramianOptions,
+) -> Result<Gramian> {
+    let batch = Batch::new(model, x0, 1, None)?;
+    let mut out = observability_batch(model, input, &batch, directions, grid, method, opts)?;
+    Ok(out.remove(0))
+}
+
+/// A batch of nominal initial states (`members × n`, lane-major) and optionally parameters per
+/// member (`members × q`, lane-major), for the `*_batch` functions: one integration of all the
+/// members' perturbed lanes, each member's Gramian accumulated on its own lanes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Batch<'a> {
+    pub x0: &'a [f64],
+    pub members: usize,
+    pub params: Option<&'a [f64]>,
+}
+
+impl<'a> Batch<'a> {
+    /// Checks the sizes against the model: `x0` is `members × n`, `params` `members × q`.
+    pub fn new(
+        model: &dyn Dynamics,
+        x0: &'a [f64],
+        members: usize,
+        params: Option<&'a [f64]>,
+    ) -> Result<Batch<'a>> {
+        let n = model.n_states();
+        if members == 0 {
+            return Err(Error::value(
+                "x0",
+                "a batch needs at least one initial state",
+            ));
+        }
+        if members == 1 && params.is_none() {
+            crate::error::check_len("x0", x0.len(), n)?;
+        } else if x0.len() != members * n {
+            return Err(Error::shape(
+                "x0",
+                format!("({members}, {n})"),
+                format!("{} entries", x0.len()),
+            ));
+        }
+        if let Some(p) = params {
+            let q = model.n_params();
+            if q == 0 {
+                // the model says why it has no per-lane parameters
+                model.with_lane_params(&[], 0)?;
+            }
+            if p.len() != members * q {
+                return Err(Error::shape(
+                    "params",
+                    format!("({members}, {q})"),
+                    format!("{} entries", p.len()),
+                ));
+            }
+        }
+        Ok(Batch {
+            x0,
+            members,
+            params,
+        })
+    }
+
+    fn member(&self, b: usize, n: usize) -> &'a [f64] {
+        &self.x0[b * n..(b + 1) * n]
+    }
+
+    /// The model with each member's parameters on its `per_member` lanes (the model itself
+    /// without per-member parameters).
+    fn model_for(
+        &self,
+        model: &dyn Dynamics,
+        members: std::ops::Range<usize>,
+        per_member: usize,
+    ) -> Result<Option<std::sync::Arc<dyn Dynamics>>> {
+        let Some(p) = self.params else {
+            return Ok(None);
+        };
+        let q = model.n_params();
+        let mut lane_params = Vec::with_capacity(members.len() * per_member * q);
+        for b in members {
+            for _ in 0..per_member {
+                lane_params.extend_from_slice(&p[b * q..(b + 1) * q]);
+            }
+        }
+        let lanes = lane_params.len() / q.max(1);
+        model.with_lane_params(&lane_params, lanes).map(Some)
+    }
+}
+
+/// Writes member b's perturbed lanes into the state-major start `x` (`n × stride`) at `offset`.
+type LanesOf<'a> = dyn Fn(usize, &mut [f64], usize, usize) -> Result<()> + Sync + 'a;
+
+/// Observes a batch: each member's [`GramSum`] reads its own lanes of the shared outputs.
+struct Members(Vec<GramSum>);
+
+impl Observer for Members {
+    fn observe(&mut self, k: usize, t: f64, x: &[f64], y: &[f64]) -> Result<()> {
+        // members are independent, so splitting them over threads changes no result
+        if self.0.len() >= 8 {
+            self.0
+                .par_iter_mut()
+                .with_min_len(32)
+                .try_for_each(|g| g.observe(k, t, x, y))
+        } else {
+            self.0.iter_mut().try_for_each(|g| g.observe(k, t, x, y))
+        }
+    }
+    fn observe_chunk(&mut self, k0: usize, t: &[f64], x: &[f64], y: &[f64]) -> Result<()> {
+        // each member takes the whole chunk in turn, so its sums stay in cache
+        if self.0.len() >= 8 {
+            self.0
+                .par_iter_mut()
+                .with_min_len(8)
+                .try_for_each(|g| g.observe_chunk(k0, t, x, y))
+        } else {
+            self.0
+                .iter_mut()
+                .try_for_each(|g| g.observe_chunk(k0, t, x, y))
+        }
+    }
+    fn wants_states(&self) -> bool {
+        self.0.first().is_some_and(|g| g.wants_states())
+    }
+}
+
+/// Integrates the members `range` of a batch together (`lanes_of(b)` writes member b's
+/// perturbed lanes at an offset of the state-major start) and returns their Gramians.
+#[allow(clippy::too_many_arguments)]
+fn integrate_members(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    range: std::ops::Range<usize>,
+    per_member: usize,
+    grid: &Grid,
+    method: &Method,
+    make: &(dyn Fn() -> GramSum + Sync),
+    lanes_of: &LanesOf<'_>,
+) -> Result<Vec<Gramian>> {
+    let n = model.n_states();
+    let lanes = range.len() * per_member;
+    let own = batch.model_for(model, range.clone(), per_member)?;
+    let m: &dyn Dynamics = own.as_deref().unwrap_or(model);
+    let mut x = vec![0.0; n * lanes];
+    let mut sums = Vec::with_capacity(range.len());
+    let proto = make();
+    for (j, b) in range.enumerate() {
+        lanes_of(b, &mut x, lanes, j * per_member)?;
+        let mut g = proto.clone();
+        g.offset = j * per_member;
+        g.stride = lanes;
+        sums.push(g);
+    }
+    let mut obs = Members(sums);
+    integrate(m, input, &x, lanes, grid, method, &mut obs)?;
+    Ok(obs.0.into_iter().map(GramSum::finish).collect())
+}
+
+/// Runs a batch: with RK4 every member's lanes integrate together (a lane's arithmetic does not
+/// depend on the lanes beside it, so member b equals the single call at its `x0`, bitwise);
+/// with Dormand–Prince, whose step is shared by the lanes it integrates, each member takes its
+/// own steps (members in parallel), so again member b equals the single call. A sampled or
+/// constant input is copied for each member; a Python callback (not copyable) integrates all
+/// members together under Dormand–Prince too.
+#[allow(clippy::too_many_arguments)]
+fn run_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    per_member: usize,
+    grid: &Grid,
+    method: &Method,
+    make: &(dyn Fn() -> GramSum + Sync),
+    lanes_of: &LanesOf<'_>,
+) -> Result<Vec<Gramian>> {
+    let all = 0..batch.members;
+    if batch.members == 1 || matches!(method, Method::Rk4 { .. }) || input.try_clone().is_none() {
+        return integrate_members(
+            model, input, batch, all, per_member, grid, method, make, lanes_of,
+        );
+    }
+    // one copy of the (lane-independent) input per member, each integrated on its own
+    let inputs: Vec<Input<'static>> = all.filter_map(|_| input.try_clone()).collect();
+    let results: Vec<Result<Vec<Gramian>>> = inputs
+        .into_par_iter()
+        .enumerate()
+        .map(|(b, mut inp)| {
+            integrate_members(
+                model,
+                &mut inp,
+                batch,
+                b..b + 1,
+                per_member,
+                grid,
+                method,
+                make,
+                lanes_of,
+            )
+        })
+        .collect();
+    let mut out = Vec::with_capacity(batch.members);
+    // the first error in member order, whatever the thread that met it
+    for r in results {
+        out.extend(r?);
+    }
+    Ok(out)
+}
+
+/// Empirical observability Gramians (2.30) of a batch: one per member's `x0` (and parameters),
+/// all perturbed lanes integrated together (see [`run_batch`]); member b's Gramian is bitwise
+/// the one [`observability`] returns for it.
+///
+/// # Example
+/// ```
+/// use obscore::gramian::{observability, observability_batch, Batch, GramianOptions};
+/// use obscore::{models::LinearModel, Grid, Input, Method};
+/// let m = LinearModel::new(1, 0, 1, vec![-1.0], vec![], vec![1.0], vec![]).unwrap();
+/// let grid = Grid::uniform(1.0, 0.01).unwrap();
+/// let (method, opts) = (Method::rk4(), GramianOptions::default());
+/// let x0 = [0.0, 0.5, 1.0];
+/// let batch = Batch::new(&m, &x0, 3, None).unwrap();
+/// let ws = observability_batch(&m, &mut Input::None, &batch, None, &grid, &method, &opts).unwrap();
+/// let one = observability(&m, &mut Input::None, &[0.5], None, &grid, &method, &opts).unwrap();
+/// assert_eq!(ws[1], one);
+/// ```
+pub fn observability_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    directions: Option<&[usize]>,
+    grid: &Grid,
+    method: &Method,
+    opts: &GramianOptions,
+) -> Result<Vec<Gramian>> {
+    check_options(opts)?;
+    let n = model.n_states();
+    let dirs = check_directions(n, directions)?;
+    let s = dirs.len();
+    let per_member = 2 * s * opts.eps.len();
     let channels = if opts.split { model.n_outputs() } else { 1 };
-    check_running_size(opts.running, grid, channels, s)?;
-    let mut obs = GramSum::pairs(Kind::Observability, s, model.n_outputs(), grid, opts);
-    integrate(model, input, &x, lanes, grid, method, &mut obs)?;
-    Ok(obs.finish())
+    check_running_size(opts.running, grid, channels * batch.members, s)?;
+    let p = model.n_outputs();
+    let make = || GramSum::pairs(Kind::Observability, s, p, grid, opts);
+    let lanes_of = |b: usize, x: &mut [f64], stride: usize, offset: usize| {
+        perturb_directions(x, stride, offset, batch.member(b, n), &dirs, &opts.eps);
+        Ok(())
+    };
+    run_batch(
+        model, input, batch, per_member, grid, method, &make, &lanes_of,
+    )
 }
 
 /// The input fields g_i(x0) = ∂f/∂u_i at (x0, u0), by a central difference (exact for
@@ -447,7 +786,7 @@ pub fn input_fields(model: &dyn Dynamics, t: f64, x0: &[f64], u0: &[f64]) -> Res
         u[j * lanes + 2 * j] += steps[j];
         u[j * lanes + 2 * j + 1] -= steps[j];
     }
-    let mut ws = model.workspace(lanes);
+    let mut ws = model.workspace_at(0, lanes);
     let mut dx = vec![0.0; n * lanes];
     model.rhs(t, &x, &u, lanes, &mut dx, &mut ws);
     let mut g = vec![0.0; n * m];
@@ -470,6 +809,22 @@ pub fn controllability(
     method: &Method,
     opts: &GramianOptions,
 ) -> Result<Gramian> {
+    let batch = Batch::new(model, x0, 1, None)?;
+    let mut out = controllability_batch(model, input, &batch, grid, method, opts)?;
+    Ok(out.remove(0))
+}
+
+/// Empirical controllability Gramians (2.31) of a batch, as [`observability_batch`]: member b's
+/// Gramian is bitwise the one [`controllability`] returns for it (its input fields at its own
+/// `x0` and parameters).
+pub fn controllability_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    grid: &Grid,
+    method: &Method,
+    opts: &GramianOptions,
+) -> Result<Vec<Gramian>> {
     check_options(opts)?;
     let (n, m) = (model.n_states(), model.n_inputs());
     if m == 0 {
@@ -478,26 +833,27 @@ pub fn controllability(
             "the controllability Gramian needs a system with inputs",
         ));
     }
-    crate::error::check_len("x0", x0.len(), n)?;
     input.check(m)?;
     let mut u0 = vec![0.0; m];
     input.shared_at(grid.times()[0], false, &mut u0);
-    let g = input_fields(model, grid.times()[0], x0, &u0)?;
-    let lanes = 2 * m * opts.eps.len();
-    let mut x = lanes::broadcast(x0, lanes);
-    for (c, &e) in opts.eps.iter().enumerate() {
-        for j in 0..m {
-            let lp = 2 * (c * m + j);
-            for i in 0..n {
-                x[i * lanes + lp] += e * g[i * m + j];
-                x[i * lanes + lp + 1] -= e * g[i * m + j];
-            }
-        }
-    }
-    check_running_size(opts.running, grid, if opts.split { m } else { 1 }, n)?;
-    let mut obs = GramSum::pairs(Kind::Controllability, m, n, grid, opts);
-    integrate(model, input, &x, lanes, grid, method, &mut obs)?;
-    Ok(obs.finish())
+    let per_member = 2 * m * opts.eps.len();
+    check_running_size(
+        opts.running,
+        grid,
+        if opts.split { m } else { 1 } * batch.members,
+        n,
+    )?;
+    let make = || GramSum::pairs(Kind::Controllability, m, n, grid, opts);
+    let lanes_of = |b: usize, x: &mut [f64], stride: usize, offset: usize| {
+        let x0 = batch.member(b, n);
+        let own = batch.model_for(model, b..b + 1, 2 * m)?;
+        let g = input_fields(own.as_deref().unwrap_or(model), grid.times()[0], x0, &u0)?;
+        perturb_inputs(x, stride, offset, x0, &g, m, &opts.eps);
+        Ok(())
+    };
+    run_batch(
+        model, input, batch, per_member, grid, method, &make, &lanes_of,
+    )
 }
 
 /// What [`output_gram`] keeps beside the total.
@@ -525,8 +881,24 @@ pub fn output_gram(
     method: &Method,
     opts: &OutputGramOptions,
 ) -> Result<Gramian> {
+    let batch = Batch::new(model, x0, 1, None)?;
+    let mut out = output_gram_batch(model, input, &batch, cols, grid, method, opts)?;
+    Ok(out.remove(0))
+}
+
+/// [`output_gram`] for a batch of initial states (and parameters): one lane per member, all
+/// integrated together with RK4 (each member alone with Dormand–Prince); member b's result is
+/// bitwise the single call's.
+pub fn output_gram_batch(
+    model: &dyn Dynamics,
+    input: &mut Input<'_>,
+    batch: &Batch<'_>,
+    cols: usize,
+    grid: &Grid,
+    method: &Method,
+    opts: &OutputGramOptions,
+) -> Result<Vec<Gramian>> {
     let (n, p) = (model.n_states(), model.n_outputs());
-    crate::error::check_len("x0", x0.len(), n)?;
     if cols == 0 || p % cols != 0 || p == 0 {
         return Err(Error::value(
             "cols",
@@ -534,10 +906,20 @@ pub fn output_gram(
         ));
     }
     let rows = p / cols;
-    check_running_size(opts.running, grid, if opts.split { rows } else { 1 }, cols)?;
-    let mut obs = GramSum::matrix(cols, p, grid, opts);
-    integrate(model, input, x0, 1, grid, method, &mut obs)?;
-    Ok(obs.finish())
+    check_running_size(
+        opts.running,
+        grid,
+        if opts.split { rows } else { 1 } * batch.members,
+        cols,
+    )?;
+    let make = || GramSum::matrix(cols, p, grid, opts);
+    let lanes_of = |b: usize, x: &mut [f64], stride: usize, offset: usize| {
+        for (i, &v) in batch.member(b, n).iter().enumerate() {
+            x[i * stride + offset] = v;
+        }
+        Ok(())
+    };
+    run_batch(model, input, batch, 1, grid, method, &make, &lanes_of)
 }
 
 #[cfg(test)]
@@ -649,6 +1031,51 @@ mod tests {
         }
         let bad = output_gram(&m, &mut Input::None, &[x0], 3, &grid, &Method::rk4(), &opts);
         assert!(bad.unwrap_err().to_string().contains("columns"));
+    }
+
+    #[test]
+    fn a_batch_member_is_bitwise_the_single_call() {
+        // a nonlinear native model (tanh network) under a sampled input, both integrators
+        let net = crate::models::TanhNetwork::new(
+            3,
+            1,
+            1,
+            vec![-2.0, 1.0, 0.0, 1.0, -2.0, 1.0, 0.0, 1.0, -2.0],
+            vec![0.5, 1.0, -0.5],
+            vec![1.0, 0.0, 1.0],
+        )
+        .unwrap();
+        let grid = Grid::uniform(1.0, 0.01).unwrap();
+        let members = 11;
+        let x0: Vec<f64> = (0..members * 3)
+            .map(|k| ((k * 37) % 17) as f64 / 17.0 - 0.5)
+            .collect();
+        let input = || {
+            let times: Vec<f64> = (0..20).map(|k| k as f64 * 0.05).collect();
+            let values: Vec<f64> = (0..20).map(|k| (k as f64).sin()).collect();
+            Input::sampled(times, values, 1, crate::Hold::Zero).unwrap()
+        };
+        let opts = GramianOptions::new(vec![1e-3, 1e-2], true, false);
+        for method in [Method::rk4(), Method::dopri5(1e-8, 1e-10)] {
+            let batch = Batch::new(&net, &x0, members, None).unwrap();
+            let ws = observability_batch(&net, &mut input(), &batch, None, &grid, &method, &opts)
+                .unwrap();
+            let cs =
+                controllability_batch(&net, &mut input(), &batch, &grid, &method, &opts).unwrap();
+            assert_eq!(ws.len(), members);
+            for b in 0..members {
+                let x = &x0[3 * b..3 * b + 3];
+                let one =
+                    observability(&net, &mut input(), x, None, &grid, &method, &opts).unwrap();
+                assert_eq!(ws[b], one, "{method:?} member {b}");
+                let one = controllability(&net, &mut input(), x, &grid, &method, &opts).unwrap();
+                assert_eq!(cs[b], one, "{method:?} member {b}");
+            }
+        }
+        let bad = Batch::new(&net, &x0[..5], 2, None).unwrap_err();
+        assert!(bad.to_string().contains("x0"), "{bad}");
+        let bad = Batch::new(&net, &x0[..6], 2, Some(&[1.0, 2.0])).unwrap_err();
+        assert!(bad.to_string().contains("params"), "{bad}");
     }
 
     #[test]
