@@ -568,6 +568,9 @@ impl Observer for EndStates<'_> {
     fn wants_states(&self) -> bool {
         true
     }
+    fn wants_outputs(&self) -> bool {
+        false
+    }
 }
 
 /// Integrates the state-major batch `x` (n × lanes) from `t0` to `t1` in place (one interval

@@ -244,6 +244,12 @@ pub trait Observer: Send {
     fn wants_states(&self) -> bool {
         false
     }
+
+    /// False when the observer ignores `y`: the outputs are then not evaluated (and `y` is
+    /// empty), as when only the end states of an interval are wanted.
+    fn wants_outputs(&self) -> bool {
+        true
+    }
 }
 
 /// The least work (lane-state evaluations) for which the blocks of a call run in parallel.
@@ -349,7 +355,12 @@ impl<'m, 'i, 'o> Engine<'m, 'i, 'o> {
         stages: usize,
         observer: &'o mut dyn Observer,
     ) -> Result<Self> {
-        let (n, m, ny) = (model.n_states(), model.n_inputs(), model.n_outputs());
+        let (n, m) = (model.n_states(), model.n_inputs());
+        let ny = if observer.wants_outputs() {
+            model.n_outputs()
+        } else {
+            0
+        };
         if lanes == 0 {
             return Err(Error::value(
                 "x0",
@@ -495,14 +506,16 @@ impl<'m, 'i, 'o> Engine<'m, 'i, 'o> {
             }
         }
         let model = self.model;
-        self.for_blocks(|b| {
-            let x = match which {
-                Buf::X => &b.x,
-                Buf::Stage => &b.xs,
-                Buf::New => &b.xnew,
-            };
-            model.output(t, x, &b.u, b.lanes, &mut b.y, &mut b.ws);
-        });
+        if self.ny > 0 {
+            self.for_blocks(|b| {
+                let x = match which {
+                    Buf::X => &b.x,
+                    Buf::Stage => &b.xs,
+                    Buf::New => &b.xnew,
+                };
+                model.output(t, x, &b.u, b.lanes, &mut b.y, &mut b.ws);
+            });
+        }
         let (lanes, ny, n) = (self.lanes, self.ny, self.n);
         for b in &self.blocks {
             b.check_finite(&b.y, t, |j, v| format!("output {j} is {v}"))?;

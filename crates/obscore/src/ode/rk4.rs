@@ -69,6 +69,9 @@ pub(super) fn run(eng: &mut Engine, grid: &Grid, substeps: usize) -> Result<()> 
         .min()
         .unwrap_or(1)
         .min((1 << 20) / per_point.max(1))
+        // no longer than the grid: a short grid (one filter interval) must not pay for
+        // zeroing buffers of hundreds of intervals
+        .min(times.len() - 1)
         .max(1);
     let mut gy = vec![0.0; chunk * ny * lanes];
     let mut gx = vec![0.0; if with_states { chunk * n * lanes } else { 0 }];
@@ -135,7 +138,9 @@ pub(super) fn run(eng: &mut Engine, grid: &Grid, substeps: usize) -> Result<()> 
                 }
                 let l = b.lanes;
                 let y = &mut b.ybuf[c * ny * l..(c + 1) * ny * l];
-                model.output(t1, &b.x, &b.u, l, y, &mut b.ws);
+                if ny > 0 {
+                    model.output(t1, &b.x, &b.u, l, y, &mut b.ws);
+                }
                 if let Some(pos) = y.iter().position(|v| !v.is_finite()) {
                     b.failure = Some(Failure {
                         step: i,

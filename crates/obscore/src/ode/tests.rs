@@ -368,3 +368,83 @@ fn dopri5_is_exact_for_a_held_input() {
         }
     }
 }
+
+/// ẋ = −x with an output that is always NaN: only an observer that reads y sees it.
+struct NanOutput;
+
+impl Dynamics for NanOutput {
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn n_inputs(&self) -> usize {
+        0
+    }
+    fn n_outputs(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _: f64, x: &[f64], _: &[f64], lanes: usize, dx: &mut [f64], _: &mut Workspace) {
+        for l in 0..lanes {
+            dx[l] = -x[l];
+        }
+    }
+    fn output(&self, _: f64, _: &[f64], _: &[f64], lanes: usize, y: &mut [f64], _: &mut Workspace) {
+        y[..lanes].fill(f64::NAN);
+    }
+}
+
+/// Keeps the last states and never reads the outputs.
+#[derive(Default)]
+struct LastStates {
+    x: Vec<f64>,
+}
+
+impl Observer for LastStates {
+    fn observe(&mut self, _: usize, _: f64, x: &[f64], y: &[f64]) -> Result<()> {
+        assert!(
+            y.is_empty(),
+            "outputs were evaluated for an observer that ignores them"
+        );
+        self.x = x.to_vec();
+        Ok(())
+    }
+    fn wants_states(&self) -> bool {
+        true
+    }
+    fn wants_outputs(&self) -> bool {
+        false
+    }
+}
+
+#[test]
+fn outputs_are_not_evaluated_for_an_observer_that_ignores_them() {
+    let grid = Grid::uniform(1.0, 0.1).unwrap();
+    let x0 = [1.0, 2.0];
+    for method in [Method::rk4(), Method::dopri5(1e-10, 1e-12)] {
+        let mut last = LastStates::default();
+        integrate(
+            &NanOutput,
+            &mut Input::None,
+            &x0,
+            2,
+            &grid,
+            &method,
+            &mut last,
+        )
+        .unwrap();
+        for (l, &x) in x0.iter().enumerate() {
+            assert!((last.x[l] - x * (-1.0f64).exp()).abs() < 1e-5, "{method:?}");
+        }
+        // an observer that reads y gets the NaN output as an error
+        let err = integrate(
+            &NanOutput,
+            &mut Input::None,
+            &x0,
+            2,
+            &grid,
+            &method,
+            &mut Recorder::default(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("output 0"), "{err}");
+    }
+}
