@@ -477,7 +477,7 @@ impl BranchAndBound {
         let level = self.level();
         let r = self
             .p
-            .relax(&base, &fixed_us, &free, b, &mut x, iters, level);
+            .node_bound(&base, &fixed_us, &free, b, rank_free, &mut x, iters, level);
         let bound = r.bound.min(parent_bound);
         if r.pruned || bound < level {
             self.close(bound);

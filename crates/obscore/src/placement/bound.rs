@@ -8,7 +8,11 @@
 //! stronger bound is added as another function of a [`Linearisation`] (with more fields if it
 //! needs them) and called where [`concavity`] is.
 
+use faer::{Mat, Side};
+
 use super::relax::knapsack_lp;
+use super::Problem;
+use crate::dense::{cholesky_logdet, forward_solve};
 
 /// What the bounds know of a linearisation point `M0` (scaled units) at a node.
 pub(super) struct Linearisation<'a> {
@@ -35,4 +39,245 @@ pub(super) struct Linearisation<'a> {
 pub(super) fn concavity(at: &Linearisation<'_>, order: &mut Vec<usize>) -> (f64, f64) {
     let lin = knapsack_lp(at.traces, at.weights, at.unit_weights, at.budget, order);
     (at.logdet - at.s as f64 + at.tr_fixed + lin, lin)
+}
+
+/// The projected (Schur complement) bound of a node whose completions have little rank to
+/// spare: the case `r · rank(W_i) ≈ s` where the concavity bound of the full problem is weak.
+///
+/// Setting. The node fixes `F` in (factor `G_F`, `s × q_F`, of full column rank `q_F`) and
+/// every completion `T ⊆ C` within the budget has `q_T = Σ_{j ∈ T} rank W_j ≤ d + e`, where
+/// `d = s − q_F` and `e ≥ 0` is the *rank excess* (computed by the rank knapsack). Let `Q`
+/// (`s × q_F`) and `U` (`s × d`) be orthonormal bases of `range G_F` and its complement,
+/// `A = Qᵀ W_F Q` (positive definite, `det A = det(G_Fᵀ G_F) = pdet W_F`), and for a completion
+/// `Y = W_T`: `Y₁₁ = Qᵀ Y Q`, `Y₂₂ = Uᵀ Y U`, `Y₁₂ = Qᵀ Y U`. Since `Uᵀ W_F = 0`,
+///
+/// ```text
+/// det(W_F + W_T) = det(Y₂₂) · det(A + Z),   Z = Y₁₁ − Y₁₂ Y₂₂⁻¹ Y₂₁   (Schur complement)
+/// ```
+///
+/// when `Y₂₂` is nonsingular (when it is singular, some `v = U u ≠ 0` has `vᵀ(W_F + W_T)v = 0`:
+/// the completion is singular and every bound holds). `Z ⪰ 0` is the Schur complement of the
+/// positive semidefinite `[Qᵀ; Uᵀ] Y [Q U]`, `Z ⪯ Y₁₁`, and `rank Z = rank Y − rank Y₂₂ ≤
+/// q_T − d ≤ e`. Hence, with `μ_1 ≥ … ≥ μ_e` the largest eigenvalues of `A^{-1/2} Z A^{-1/2}`
+/// (at most `e` are nonzero; each is at most the corresponding one of `A^{-1/2} Y₁₁ A^{-1/2}`),
+///
+/// ```text
+/// log det(W_F + W_T) = log det A + log det Ŵ_T + Σ_{i ≤ e} log(1 + μ_i)
+///                    ≤ log det A + log det Ŵ_T + e · log(1 + c(T) / e),
+/// Ŵ_j = Uᵀ W_j U (d × d),   c(T) = Σ_{j ∈ T} c_j,   c_j = tr(A⁻¹ Qᵀ W_j Q) = ‖N⁻¹ G_Fᵀ G_j‖²_F
+/// ```
+///
+/// (`N = G_Fᵀ G_F`; the last step is concavity of `log`: `Σ log(1 + μ_i) ≤ e log(1 + Σ μ_i / e)`
+/// and `Σ μ_i ≤ tr(A⁻¹ Y₁₁)`). The maximum over completions of the two `T`-dependent terms is
+/// bounded by the sum of their separate maxima: the first is a placement problem in `d`
+/// dimensions with the projected Gramians `Ŵ_j`, bounded by its concavity bound ([`concavity`]
+/// at any positive definite `M̂0`, chosen by the same node relaxation); the second is
+/// increasing in `c(T)`, bounded through the fractional knapsack of the `c_j`. With `e = 0`
+/// (every completion exactly fills the complement: `r · rank W_i = s` with equal ranks) the
+/// excess term vanishes and the bound is at most the concavity bound of the full node:
+/// `det(W_F + M) ≥ det A · det(Uᵀ M U)` for every `M ⪰ 0` (the Schur complement of `M` is
+/// `⪰ 0`), so the projected relaxation's value never exceeds the full one.
+///
+/// Numerics: `G_F` is used only when `N` is well conditioned (every Cholesky pivot above
+/// `1e-10` times the largest diagonal entry); otherwise [`project`] declines and the node keeps
+/// the concavity bound of the full problem.
+pub(super) struct Projected {
+    /// The placement problem of the free candidates in the `d`-dimensional complement
+    /// (unscaled: its `log det` is the raw `log det Ŵ_T`).
+    pub sub: Problem,
+    /// `log det A = log det(G_Fᵀ G_F)`.
+    pub logdet_fixed: f64,
+    /// The rank excess `e` and the bound of the excess term `e log(1 + max c(T) / e)`.
+    pub excess: usize,
+    pub excess_term: f64,
+}
+
+/// Relative pivot tolerance of the fixed factor `G_Fᵀ G_F` in [`project`].
+const PROJ_PIVOT_RTOL: f64 = 1e-10;
+
+/// Builds the projected bound's data of a node (see [`Projected`]), or `None` when it does not
+/// apply (nothing fixed, a complement of dimension 0, an ill-conditioned `G_F`, or a rank excess
+/// above `max_excess`). `rank_free` is the rank knapsack's value of the free candidates.
+pub(super) fn project(
+    p: &Problem,
+    fixed: &[usize],
+    free: &[usize],
+    b: f64,
+    rank_free: f64,
+    max_excess: usize,
+) -> Option<Projected> {
+    let s = p.s;
+    let qf: usize = fixed.iter().map(|&i| p.ranks[i]).sum();
+    if fixed.is_empty() || qf == 0 || qf >= s {
+        return None;
+    }
+    let d = s - qf;
+    let excess = (qf as f64 + rank_free - s as f64 - 1e-9).ceil().max(0.0) as usize;
+    if excess > max_excess {
+        return None;
+    }
+    // G_F: qf columns of length s.
+    let mut gf = Vec::with_capacity(qf * s);
+    for &i in fixed {
+        gf.extend_from_slice(p.factor(i));
+    }
+    let col = |c: usize| c * s..(c + 1) * s;
+    let mut n = vec![0.0; qf * qf];
+    for a in 0..qf {
+        for c in 0..=a {
+            let v = crate::dense::dot(&gf[col(a)], &gf[col(c)]);
+            n[a * qf + c] = v;
+            n[c * qf + a] = v;
+        }
+    }
+    let dmax = (0..qf).map(|a| n[a * qf + a]).fold(0.0, f64::max);
+    let mut l = n.clone();
+    let logdet_fixed = cholesky_logdet(&mut l, qf, PROJ_PIVOT_RTOL * dmax)?;
+    // Q = G_F L^{-T}: row-wise, each row x of G_F (length qf) gives the row L^{-1} x of Q.
+    let mut qm = vec![0.0; s * qf]; // row-major s x qf
+    let mut row = vec![0.0; qf];
+    for r in 0..s {
+        for c in 0..qf {
+            row[c] = gf[c * s + r];
+        }
+        forward_solve(&l, qf, &mut row);
+        qm[r * qf..(r + 1) * qf].copy_from_slice(&row);
+    }
+    // Complement basis: eigenvectors of P = I - Q Q^T with eigenvalue 1.
+    let pm = Mat::<f64>::from_fn(s, s, |r, c| {
+        let qq = crate::dense::dot(&qm[r * qf..(r + 1) * qf], &qm[c * qf..(c + 1) * qf]);
+        f64::from(u8::from(r == c)) - qq
+    });
+    let eig = pm.self_adjoint_eigen(Side::Lower).ok()?;
+    let lam = eig.S().column_vector();
+    let uvec = eig.U();
+    let keep: Vec<usize> = (0..s).filter(|&j| lam[j] > 0.5).collect();
+    if keep.len() != d {
+        return None;
+    }
+    // Projected factors U^T G_j and the excess values c_j.
+    let mut g = Vec::new();
+    let mut ranks = Vec::with_capacity(free.len());
+    let mut cvals = Vec::with_capacity(free.len());
+    let mut h = vec![0.0; qf];
+    for &j in free {
+        let gj = p.factor(j);
+        let qj = p.ranks[j];
+        ranks.push(qj);
+        let mut cj = 0.0;
+        for t in 0..qj {
+            let v = &gj[t * s..(t + 1) * s];
+            for &e in &keep {
+                g.push((0..s).map(|r| uvec[(r, e)] * v[r]).sum::<f64>());
+            }
+            if excess > 0 {
+                for (a, ha) in h.iter_mut().enumerate() {
+                    *ha = crate::dense::dot(&gf[a * s..(a + 1) * s], v);
+                }
+                forward_solve(&l, qf, &mut h);
+                backward_solve(&l, qf, &mut h);
+                cj += crate::dense::dot(&h, &h);
+            }
+        }
+        cvals.push(cj);
+    }
+    let weights: Vec<f64> = free.iter().map(|&j| p.weights[j]).collect();
+    let excess_term = if excess > 0 {
+        let top = knapsack_lp(&cvals, &weights, p.unit_weights, b, &mut Vec::new());
+        excess as f64 * (top / excess as f64).ln_1p()
+    } else {
+        0.0
+    };
+    let sub = Problem::from_factors(d, g, ranks, weights, p.unit_weights, b, p);
+    Some(Projected {
+        sub,
+        logdet_fixed,
+        excess,
+        excess_term,
+    })
+}
+
+/// Solves `Lᵀ y = b` in place (`L` from [`cholesky_logdet`], row-major lower triangle).
+fn backward_solve(l: &[f64], s: usize, y: &mut [f64]) {
+    for i in (0..s).rev() {
+        let mut v = y[i];
+        for k in i + 1..s {
+            v -= l[k * s + i] * y[k];
+        }
+        y[i] = v / l[i * s + i];
+    }
+}
+
+/// Largest rank excess for which the projected bound is tried (beyond it the excess term is
+/// weak and the node keeps the full concavity bound only).
+pub(super) const MAX_EXCESS: usize = 2;
+
+/// A node bound and what it came from.
+pub(super) struct NodeBound {
+    /// Upper bound on the scaled `log det` of every completion (`+inf`: none found).
+    pub bound: f64,
+    /// The bound fell below the pruning level during the relaxation.
+    pub pruned: bool,
+    /// Whether the projected bound was the one returned (read by the tests).
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub projected: bool,
+}
+
+impl Problem {
+    /// The bound of a node (`F` = `fixed`, free candidates `free`, budget `b`, base `W_F`):
+    /// the projected bound of [`Projected`] when it applies, else (and, with a rank excess, in
+    /// addition, keeping the smaller) the concavity bound at the node relaxation's iterates.
+    /// `x` (over `free`) is the warm start and returns the relaxed point of the bound kept.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn node_bound(
+        &self,
+        base: &[f64],
+        fixed: &[usize],
+        free: &[usize],
+        b: f64,
+        rank_free: f64,
+        x: &mut [f64],
+        iters: usize,
+        level: f64,
+    ) -> NodeBound {
+        let proj = project(self, fixed, free, b, rank_free, MAX_EXCESS);
+        let Some(pr) = proj else {
+            let r = self.relax(base, fixed, free, b, x, iters, level);
+            return NodeBound {
+                bound: r.bound,
+                pruned: r.pruned,
+                projected: false,
+            };
+        };
+        let d = pr.sub.s;
+        let shift = pr.logdet_fixed + pr.excess_term;
+        let zeros = vec![0.0; d * d];
+        let idx: Vec<usize> = (0..free.len()).collect();
+        let x0: Vec<f64> = x.to_vec();
+        let r = pr.sub.relax(&zeros, &[], &idx, b, x, iters, level - shift);
+        let bp = r.bound + shift;
+        if r.pruned || pr.excess == 0 {
+            return NodeBound {
+                bound: bp,
+                pruned: r.pruned,
+                projected: true,
+            };
+        }
+        let mut x2 = x0;
+        let r2 = self.relax(base, fixed, free, b, &mut x2, iters, level);
+        if r2.bound < bp {
+            x.copy_from_slice(&x2);
+            NodeBound {
+                bound: r2.bound,
+                pruned: r2.pruned,
+                projected: false,
+            }
+        } else {
+            NodeBound {
+                bound: bp,
+                pruned: false,
+                projected: true,
+            }
+        }
+    }
 }

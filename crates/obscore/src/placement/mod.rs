@@ -366,6 +366,56 @@ impl Problem {
         })
     }
 
+    /// A problem made of given factors (`ranks[i]` columns of length `s` each, concatenated),
+    /// unscaled (`log_scale = 0`), with the tolerances of `like`: the projected sub-problems
+    /// of the branch and bound's bound ([`bound::Projected`]).
+    pub(super) fn from_factors(
+        s: usize,
+        g: Vec<f64>,
+        ranks: Vec<usize>,
+        weights: Vec<f64>,
+        unit_weights: bool,
+        budget: f64,
+        like: &Problem,
+    ) -> Problem {
+        let k = ranks.len();
+        let ss = s * s;
+        let mut goff = Vec::with_capacity(k);
+        let mut off = 0;
+        for &q in &ranks {
+            goff.push(off);
+            off += q * s;
+        }
+        let mut w = vec![0.0; k * ss];
+        for i in 0..k {
+            let q = ranks[i];
+            let gi = &g[goff[i]..goff[i] + q * s];
+            let wi = &mut w[i * ss..(i + 1) * ss];
+            for r in 0..s {
+                for c in 0..=r {
+                    let v: f64 = (0..q).map(|t| gi[t * s + r] * gi[t * s + c]).sum();
+                    wi[r * s + c] = v;
+                    wi[c * s + r] = v;
+                }
+            }
+        }
+        Problem {
+            k,
+            s,
+            w,
+            g,
+            goff,
+            ranks,
+            weights,
+            unit_weights,
+            budget,
+            log_scale: 0.0,
+            scale: vec![1.0; s],
+            singular_tol: like.singular_tol,
+            ridge: like.ridge,
+        }
+    }
+
     pub fn k(&self) -> usize {
         self.k
     }

@@ -2,6 +2,7 @@
 
 use std::time::Instant;
 
+use super::relax;
 use super::*;
 use crate::dense::cholesky_logdet;
 
@@ -265,4 +266,142 @@ fn placement_probe() {
             ex.cost, gr.cost, bb.cost, bb.lower_bound, bb.status, bb.nodes
         );
     }
+}
+
+/// Stack of Gramians of mixed ranks: candidate i has rank `qs[i % qs.len()]`.
+fn mixed_gramians(k: usize, s: usize, qs: &[usize], seed: u64) -> Vec<f64> {
+    let mut out = vec![0.0; k * s * s];
+    for (t, &q) in qs.iter().enumerate() {
+        let one = random_gramians(k, s, q, seed + 31 * t as u64);
+        for i in (t..k).step_by(qs.len()) {
+            out[i * s * s..(i + 1) * s * s].copy_from_slice(&one[i * s * s..(i + 1) * s * s]);
+        }
+    }
+    out
+}
+
+/// Best scaled `log det(W_F + W_T)` over every completion `T` of the free candidates within the
+/// budget `b` (brute force, a fresh Cholesky each).
+fn brute_completion(p: &Problem, fixed: &[usize], free: &[usize], b: f64) -> f64 {
+    let mut best = f64::NEG_INFINITY;
+    let mut buf = Vec::new();
+    for mask in 0u64..(1 << free.len()) {
+        let t: Vec<usize> = (0..free.len()).filter(|&j| mask >> j & 1 == 1).collect();
+        let w: f64 = t.iter().map(|&j| p.weights()[free[j]]).sum();
+        if w > b + 1e-12 {
+            continue;
+        }
+        let mut set = fixed.to_vec();
+        set.extend(t.iter().map(|&j| free[j]));
+        best = best.max(p.logdet_set(&set, 0.0, p.singular_tol, &mut buf));
+    }
+    best
+}
+
+/// Random nodes (fixed in, excluded, the rest free) of a problem: their bounds against the
+/// brute-force best completion. Returns (nodes checked, nodes where the projected bound was
+/// the one returned, sum of (natural - returned) over the projected ones).
+fn check_node_bounds(p: &Problem, seed: u64, nodes: usize) -> (usize, usize, f64) {
+    let k = p.k();
+    let s = p.s();
+    let mut rng = Rng(seed.wrapping_mul(0x2545_f491) | 1);
+    let (mut checked, mut projected, mut gain) = (0, 0, 0.0);
+    for _ in 0..nodes {
+        let mut fixed = Vec::new();
+        let mut free = Vec::new();
+        let mut used = 0.0;
+        let nfix = (rng.uniform() * 3.0) as usize;
+        let mut perm: Vec<usize> = (0..k).collect();
+        for i in 0..k {
+            let j = i + ((rng.uniform() * (k - i) as f64) as usize).min(k - i - 1);
+            perm.swap(i, j);
+        }
+        for &i in &perm {
+            if fixed.len() < nfix && used + p.weights()[i] <= p.budget() - 0.5 {
+                fixed.push(i);
+                used += p.weights()[i];
+            } else if rng.uniform() < 0.85 {
+                free.push(i);
+            }
+        }
+        fixed.sort_unstable();
+        free.sort_unstable();
+        let b = p.budget() - used;
+        free.retain(|&i| p.weights()[i] <= b + 1e-12);
+        if free.is_empty() {
+            continue;
+        }
+        let truth = brute_completion(p, &fixed, &free, b);
+        let mut base = vec![0.0; s * s];
+        for &i in &fixed {
+            for (x, w) in base.iter_mut().zip(p.wmat(i)) {
+                *x += w;
+            }
+        }
+        let rk: Vec<f64> = free.iter().map(|&i| p.ranks()[i] as f64).collect();
+        let wf: Vec<f64> = free.iter().map(|&i| p.weights()[i]).collect();
+        let rank_free = relax::knapsack_lp(&rk, &wf, p.unit_weights, b, &mut Vec::new());
+        for iters in [1, 5, 60] {
+            let mut x = vec![0.0; free.len()];
+            let nb = p.node_bound(
+                &base,
+                &fixed,
+                &free,
+                b,
+                rank_free,
+                &mut x,
+                iters,
+                f64::NEG_INFINITY,
+            );
+            assert!(
+                nb.bound >= truth - 1e-8 * truth.abs().max(1.0),
+                "node bound {} below the best completion {truth} (fixed {fixed:?}, free \
+                 {free:?}, b {b}, iters {iters}, projected {})",
+                nb.bound,
+                nb.projected
+            );
+            let mut x = vec![0.0; free.len()];
+            let nat = p.relax(&base, &fixed, &free, b, &mut x, iters, f64::NEG_INFINITY);
+            assert!(nat.bound >= truth - 1e-8 * truth.abs().max(1.0));
+            if iters == 60 && nb.projected && truth.is_finite() {
+                projected += 1;
+                gain += nat.bound - nb.bound;
+            }
+        }
+        checked += 1;
+    }
+    (checked, projected, gain)
+}
+
+#[test]
+fn placement_node_bounds_hold_on_every_subtree() {
+    // (k, s, ranks, r, weights): r * rank = s (no rank excess), excess 1 and 2, mixed ranks,
+    // rank-1 Gramians and weighted budgets.
+    type Case = (usize, usize, &'static [usize], f64, bool);
+    let cases: [Case; 7] = [
+        (10, 6, &[2], 3.0, false),
+        (10, 5, &[2], 3.0, false),
+        (11, 6, &[2], 4.0, false),
+        (10, 6, &[1, 2, 3], 3.0, false),
+        (10, 4, &[1], 4.0, false),
+        (10, 6, &[2], 3.5, true),
+        (9, 7, &[3, 2], 3.0, false),
+    ];
+    let mut total_proj = 0;
+    for (c, &(k, s, qs, r, weighted)) in cases.iter().enumerate() {
+        for seed in 0..3u64 {
+            let g = mixed_gramians(k, s, qs, 500 + 10 * c as u64 + seed);
+            let wts: Vec<f64> = (0..k).map(|i| 0.5 + (i % 4) as f64 * 0.5).collect();
+            let w = weighted.then_some(&wts[..]);
+            let p = Problem::new(&g, k, s, w, r, SINGULAR_TOL, RIDGE).unwrap();
+            let (checked, projected, gain) = check_node_bounds(&p, seed + 3 * c as u64, 25);
+            assert!(checked > 10);
+            total_proj += projected;
+            if qs == [2] && !weighted && (r as usize) * 2 == s {
+                // no rank excess: the projected bound is used and tighter
+                assert!(projected > 0 && gain > 0.0, "case {c}: {projected} {gain}");
+            }
+        }
+    }
+    assert!(total_proj > 30);
 }
