@@ -4,6 +4,7 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
+use super::bound;
 use super::relax::knapsack_lp;
 use super::{HistoryEntry, Placement, Problem, Status, GAP_TOL};
 use crate::dense::cholesky_logdet;
@@ -497,9 +498,18 @@ impl BranchAndBound {
         let mut buf = Vec::new();
         let v = self.p.logdet_set(&set, 0.0, self.p.singular_tol, &mut buf);
         self.offer(v, set, true);
-        if bound < self.level() {
+        let level = self.level();
+        if bound < level {
             self.close(bound);
             return None;
+        }
+        // Variable fixing from the node's linear bound (bound::fixings).
+        let (out, inn) = bound::fixings(r.lin_const, &r.lin, &wf, self.p.unit_weights, b, level);
+        let mut excluded = excluded;
+        for &t in &out {
+            let i = free[t];
+            excluded[i / 64] |= 1 << (i % 64);
+            x[t] = 0.0;
         }
         let mut xf = vec![0.0f32; self.p.k];
         for &i in &fixed_us {
@@ -507,6 +517,21 @@ impl BranchAndBound {
         }
         for (t, &i) in free.iter().enumerate() {
             xf[i] = x[t] as f32;
+        }
+        if !inn.is_empty() || 4 * out.len() >= n {
+            // A changed node: bound it again (fixing in strengthens the projected bound).
+            let mut fixed = fixed;
+            fixed.extend(inn.iter().map(|&t| free[t] as u32));
+            fixed.sort_unstable();
+            let used: f64 = fixed.iter().map(|&i| self.p.weights[i as usize]).sum();
+            if used > self.p.budget + 1e-12 {
+                self.close(bound.min(level));
+                return None;
+            }
+            for &t in &inn {
+                xf[free[t]] = 1.0;
+            }
+            return self.evaluate(fixed, excluded, depth, &xf, bound, iters);
         }
         self.seq += 1;
         Some(Node {

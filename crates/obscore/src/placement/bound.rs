@@ -218,6 +218,10 @@ pub(super) struct NodeBound {
     pub bound: f64,
     /// The bound fell below the pruning level during the relaxation.
     pub pruned: bool,
+    /// `bound = lin_const + knapsack(lin)` (see [`super::relax::Relaxed`]): the linear bound
+    /// on the completions that [`fixings`] uses.
+    pub lin_const: f64,
+    pub lin: Vec<f64>,
     /// Whether the projected bound was the one returned (read by the tests).
     #[cfg_attr(not(test), allow(dead_code))]
     pub projected: bool,
@@ -246,6 +250,8 @@ impl Problem {
             return NodeBound {
                 bound: r.bound,
                 pruned: r.pruned,
+                lin_const: r.lin_const,
+                lin: r.lin,
                 projected: false,
             };
         };
@@ -260,6 +266,8 @@ impl Problem {
             return NodeBound {
                 bound: bp,
                 pruned: r.pruned,
+                lin_const: r.lin_const + shift,
+                lin: r.lin,
                 projected: true,
             };
         }
@@ -270,14 +278,79 @@ impl Problem {
             NodeBound {
                 bound: r2.bound,
                 pruned: r2.pruned,
+                lin_const: r2.lin_const,
+                lin: r2.lin,
                 projected: false,
             }
         } else {
             NodeBound {
                 bound: bp,
                 pruned: false,
+                lin_const: r.lin_const + shift,
+                lin: r.lin,
                 projected: true,
             }
         }
     }
+}
+
+/// Variable fixing from a node's linear bound (reduced-cost fixing).
+///
+/// Every bound of a node is, at the iterate that gave it, of the form `U = c + K(b)` with
+/// `K(b) = max Σ_j v_j t_j` over `0 ≤ t ≤ 1`, `Σ w_j t_j ≤ b` (the fractional knapsack of the
+/// traces `v_j = tr(M0⁻¹ W_j) ≥ 0`, projected or not), and `c + Σ_{j ∈ T} v_j` bounds
+/// `log det(W_F + W_T)` for *each* completion `T` separately (the concavity inequality; the
+/// excess term of [`Projected`] is included in `c` as its maximum over all completions, so it
+/// bounds every `T` too). Hence for a free candidate `j`:
+/// - every completion containing `j` has `log det ≤ c + v_j + K_{−j}(b − w_j)` (the knapsack of
+///   the others with the budget left after `j`); if that is below the pruning level `L`, no
+///   completion containing `j` can reach `L`: `j` is fixed to 0 (excluded);
+/// - every completion without `j` has `log det ≤ c + K_{−j}(b)`; if that is below `L`, every
+///   completion reaching `L` contains `j`: `j` is fixed to 1.
+///
+/// The statements hold for each `j` separately and their conclusions are about the set of
+/// completions reaching `L`, so they hold jointly. A completion with `log det ≥ L` is never
+/// removed, so an optimal set survives unless the incumbent is already within the gap
+/// tolerance of it (`L` = incumbent + `gap_tol`). Returns (fixed to 0, fixed to 1) as
+/// positions into `v`; O(n²) for n free candidates.
+pub(super) fn fixings(
+    c: f64,
+    v: &[f64],
+    w: &[f64],
+    unit: bool,
+    b: f64,
+    level: f64,
+) -> (Vec<usize>, Vec<usize>) {
+    let n = v.len();
+    let mut order = Vec::new();
+    knapsack_lp(v, w, unit, b, &mut order);
+    // knapsack of all but `skip` with budget `budget`, along the sorted order
+    let ks = |skip: usize, budget: f64| -> f64 {
+        let mut left = budget;
+        let mut total = 0.0;
+        for &j in &order {
+            if j == skip {
+                continue;
+            }
+            if left <= 0.0 || v[j] <= 0.0 {
+                break;
+            }
+            let take = (left / w[j]).min(1.0);
+            total += take * v[j];
+            left -= take * w[j];
+        }
+        total
+    };
+    let (mut out, mut inn) = (Vec::new(), Vec::new());
+    if !c.is_finite() || v.len() != w.len() {
+        return (out, inn);
+    }
+    for j in 0..n {
+        if w[j] > b + 1e-12 || c + v[j] + ks(j, b - w[j]) < level {
+            out.push(j);
+        } else if c + ks(j, b) < level {
+            inn.push(j);
+        }
+    }
+    (out, inn)
 }

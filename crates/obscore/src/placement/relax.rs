@@ -72,6 +72,11 @@ pub(super) struct Relaxed {
     /// Smallest concavity bound over the iterates (scaled `log det`), `+inf` when none.
     pub bound: f64,
     pub pruned: bool,
+    /// The linearisation of the bound: `bound = lin_const + knapsack(lin)` with `lin` the
+    /// traces `tr(M0⁻¹ W_j)` of the free candidates at the iterate that gave it (empty when
+    /// there is none).
+    pub lin_const: f64,
+    pub lin: Vec<f64>,
 }
 
 impl Problem {
@@ -143,6 +148,8 @@ impl Problem {
             return Relaxed {
                 bound: f64::INFINITY,
                 pruned: false,
+                lin_const: f64::INFINITY,
+                lin: Vec::new(),
             };
         };
         let q = p.max_rank().max(1);
@@ -158,6 +165,8 @@ impl Problem {
         let mut lt = vec![0.0; ss];
         let mut order = Vec::new();
         let mut best = f64::INFINITY;
+        let mut lin_const = f64::INFINITY;
+        let mut best_lin: Vec<f64> = Vec::new();
         let par = n * ss * q >= PAR_MIN_WORK;
         for _it in 0..iters.max(1) {
             // Gradient and Hessian diagonal: g_j = tr(M^-1 W_j), h_j = tr((M^-1 W_j)^2).
@@ -206,11 +215,15 @@ impl Problem {
             let (u, lin) = bound::concavity(&at, &mut order);
             if u < best {
                 best = u;
+                lin_const = u - lin;
+                best_lin.clone_from(&g);
             }
             if best < prune_below {
                 return Relaxed {
                     bound: best,
                     pruned: true,
+                    lin_const,
+                    lin: best_lin,
                 };
             }
             let xg: f64 = x.iter().zip(&g).map(|(a, c)| a * c).sum();
@@ -263,6 +276,8 @@ impl Problem {
         Relaxed {
             bound: best,
             pruned: false,
+            lin_const,
+            lin: best_lin,
         }
     }
 }

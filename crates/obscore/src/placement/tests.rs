@@ -2,6 +2,7 @@
 
 use std::time::Instant;
 
+use super::bound;
 use super::relax;
 use super::*;
 use crate::dense::cholesky_logdet;
@@ -404,4 +405,146 @@ fn placement_node_bounds_hold_on_every_subtree() {
         }
     }
     assert!(total_proj > 30);
+}
+
+/// All completions (positions into `free`) within the budget with their scaled `log det`.
+fn all_completions(p: &Problem, fixed: &[usize], free: &[usize], b: f64) -> Vec<(Vec<usize>, f64)> {
+    let mut out = Vec::new();
+    let mut buf = Vec::new();
+    for mask in 0u64..(1 << free.len()) {
+        let t: Vec<usize> = (0..free.len()).filter(|&j| mask >> j & 1 == 1).collect();
+        if t.iter().map(|&j| p.weights()[free[j]]).sum::<f64>() > b + 1e-12 {
+            continue;
+        }
+        let mut set = fixed.to_vec();
+        set.extend(t.iter().map(|&j| free[j]));
+        let v = p.logdet_set(&set, 0.0, p.singular_tol, &mut buf);
+        out.push((t, v));
+    }
+    out
+}
+
+#[test]
+fn placement_fixing_never_removes_a_good_completion() {
+    let cases: [(usize, usize, &[usize], f64, bool); 4] = [
+        (11, 6, &[2], 3.0, false),
+        (11, 5, &[2], 3.0, false),
+        (10, 6, &[1, 2], 4.0, false),
+        (10, 6, &[2], 3.5, true),
+    ];
+    let (mut fixed0, mut fixed1) = (0, 0);
+    for (c, &(k, s, qs, r, weighted)) in cases.iter().enumerate() {
+        for seed in 0..4u64 {
+            let g = mixed_gramians(k, s, qs, 900 + 10 * c as u64 + seed);
+            let wts: Vec<f64> = (0..k).map(|i| 0.5 + (i % 4) as f64 * 0.5).collect();
+            let p = Problem::new(
+                &g,
+                k,
+                s,
+                weighted.then_some(&wts[..]),
+                r,
+                SINGULAR_TOL,
+                RIDGE,
+            )
+            .unwrap();
+            let mut rng = Rng(seed * 77 + c as u64 + 1);
+            for _ in 0..12 {
+                let nfix = (rng.uniform() * 2.0) as usize;
+                let fixed: Vec<usize> = (0..nfix).map(|t| (t * 5 + seed as usize) % k).collect();
+                let used: f64 = fixed.iter().map(|&i| p.weights()[i]).sum();
+                let b = p.budget() - used;
+                let free: Vec<usize> = (0..k)
+                    .filter(|i| !fixed.contains(i) && p.weights()[*i] <= b + 1e-12)
+                    .filter(|_| rng.uniform() < 0.9)
+                    .collect();
+                let comps = all_completions(&p, &fixed, &free, b);
+                let truth = comps.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+                if !truth.is_finite() {
+                    continue;
+                }
+                let mut base = vec![0.0; s * s];
+                for &i in &fixed {
+                    for (x, w) in base.iter_mut().zip(p.wmat(i)) {
+                        *x += w;
+                    }
+                }
+                let rk: Vec<f64> = free.iter().map(|&i| p.ranks()[i] as f64).collect();
+                let wf: Vec<f64> = free.iter().map(|&i| p.weights()[i]).collect();
+                let rank_free = relax::knapsack_lp(&rk, &wf, p.unit_weights, b, &mut Vec::new());
+                for iters in [3, 60] {
+                    let mut x = vec![0.0; free.len()];
+                    let nb = p.node_bound(
+                        &base,
+                        &fixed,
+                        &free,
+                        b,
+                        rank_free,
+                        &mut x,
+                        iters,
+                        f64::NEG_INFINITY,
+                    );
+                    for slack in [1e-9, 0.3, 1.0] {
+                        let level = truth - slack;
+                        let (out, inn) =
+                            bound::fixings(nb.lin_const, &nb.lin, &wf, p.unit_weights, b, level);
+                        fixed0 += out.len();
+                        fixed1 += inn.len();
+                        for (t, v) in &comps {
+                            if *v >= level {
+                                assert!(out.iter().all(|j| !t.contains(j)), "excluded a good one");
+                                assert!(inn.iter().all(|j| t.contains(j)), "forced a bad one");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // the test must exercise both rules
+    assert!(
+        fixed0 > 50 && fixed1 > 5,
+        "fixed to 0: {fixed0}, to 1: {fixed1}"
+    );
+}
+
+#[test]
+fn placement_branch_and_bound_equals_exhaustive_with_rank_excess_and_weights() {
+    let cases: [(usize, usize, &[usize], f64, bool); 5] = [
+        (16, 6, &[2], 3.0, false),
+        (16, 5, &[2], 3.0, false),
+        (14, 7, &[2], 4.0, false),
+        (14, 6, &[1, 2, 3], 3.0, false),
+        (13, 6, &[2], 3.5, true),
+    ];
+    for (c, &(k, s, qs, r, weighted)) in cases.iter().enumerate() {
+        for seed in 0..3u64 {
+            let g = mixed_gramians(k, s, qs, 1300 + 10 * c as u64 + seed);
+            let wts: Vec<f64> = (0..k).map(|i| 0.5 + (i % 4) as f64 * 0.5).collect();
+            let p = Problem::new(
+                &g,
+                k,
+                s,
+                weighted.then_some(&wts[..]),
+                r,
+                SINGULAR_TOL,
+                RIDGE,
+            )
+            .unwrap();
+            let ex = p.exhaustive(10_000_000).unwrap();
+            let opts = BnbOptions {
+                enum_factor: 0.0,
+                ils_rounds: 0,
+                ..BnbOptions::default()
+            };
+            let bb = p.branch_and_bound(opts).unwrap();
+            assert_eq!(bb.status, ex.status, "case {c} seed {seed}");
+            assert!(
+                (bb.cost - ex.cost).abs() < 1e-8,
+                "{} vs {}",
+                bb.cost,
+                ex.cost
+            );
+            assert!(bb.lower_bound <= ex.cost + 1e-9);
+        }
+    }
 }
