@@ -4,6 +4,8 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use super::bound;
 use super::relax::knapsack_lp;
 use super::{HistoryEntry, Placement, Problem, Status, GAP_TOL};
@@ -33,6 +35,9 @@ pub struct BnbOptions {
     /// iterated local search).
     pub initial: Option<Vec<usize>>,
     pub ils_rounds: usize,
+    /// Randomised roundings of the root relaxation, each improved by the swap local search
+    /// (exchange moves with determinant-lemma gains), offered as incumbents.
+    pub roundings: usize,
 }
 
 impl Default for BnbOptions {
@@ -47,6 +52,7 @@ impl Default for BnbOptions {
             enum_factor: 4.0,
             initial: None,
             ils_rounds: 100,
+            roundings: 24,
         }
     }
 }
@@ -115,6 +121,216 @@ fn target_logdet(p: &Problem, opts: &BnbOptions) -> Option<f64> {
 
 fn bit(bits: &[u64], i: usize) -> bool {
     bits[i / 64] >> (i % 64) & 1 == 1
+}
+
+/// Nodes popped from the heap and branched on together; their children are evaluated in
+/// parallel against the same incumbent and merged in order, so the search does not depend on
+/// the number of threads (a constant, never the thread count).
+const BATCH: usize = 8;
+
+/// A node to evaluate: its fixings, the parent's relaxed point and bound.
+struct Child {
+    fixed: Vec<u32>,
+    excluded: Vec<u64>,
+    depth: u32,
+    warm: Vec<f32>,
+    parent_bound: f64,
+    iters: usize,
+}
+
+/// What evaluating one node produced.
+struct Eval {
+    nodes: u64,
+    /// Improved incumbents found (already improved by the local search), in order.
+    offers: Vec<(f64, Vec<usize>)>,
+    /// The largest bound of the subtrees closed.
+    closed: f64,
+    node: Option<Node>,
+}
+
+/// The read-only context of a node evaluation: the problem, the options and a snapshot of the
+/// incumbent (improved only by what this evaluation finds), so that evaluations run in parallel.
+struct Ctx<'a> {
+    p: &'a Problem,
+    opts: &'a BnbOptions,
+    target_logdet: Option<f64>,
+    best: f64,
+    out: Eval,
+}
+
+impl Ctx<'_> {
+    fn level(&self) -> f64 {
+        match self.target_logdet {
+            Some(t) => t,
+            None => self.best + self.opts.gap_tol,
+        }
+    }
+
+    fn offer(&mut self, v: f64, set: Vec<usize>, search: bool) {
+        if v > self.best {
+            let mut set = set;
+            set.sort_unstable();
+            let mut v = v;
+            if search && v.is_finite() {
+                let mut evals = 0;
+                self.p.local_search(&mut set, &mut evals);
+                let mut buf = Vec::new();
+                v = v.max(self.p.logdet_set(&set, 0.0, self.p.singular_tol, &mut buf));
+            }
+            self.best = v;
+            self.out.offers.push((v, set));
+        }
+    }
+
+    fn close(&mut self, v: f64) {
+        if v > self.out.closed {
+            self.out.closed = v;
+        }
+    }
+
+    /// Evaluates a node: closes it (returns `None`) or returns it with its bound.
+    fn evaluate(
+        &mut self,
+        fixed: Vec<u32>,
+        excluded: Vec<u64>,
+        depth: u32,
+        warm: &[f32],
+        parent_bound: f64,
+        iters: usize,
+    ) -> Option<Node> {
+        self.out.nodes += 1;
+        let p = &self.p;
+        let s = p.s;
+        let ss = s * s;
+        let used: f64 = fixed.iter().map(|&i| p.weights[i as usize]).sum();
+        let b = p.budget - used;
+        let mut isfixed = vec![false; p.k];
+        for &i in &fixed {
+            isfixed[i as usize] = true;
+        }
+        let free: Vec<usize> = (0..p.k)
+            .filter(|&i| !isfixed[i] && !bit(&excluded, i) && p.weights[i] <= b + 1e-12)
+            .collect();
+        let fixed_us: Vec<usize> = fixed.iter().map(|&i| i as usize).collect();
+        let mut base = vec![0.0; ss];
+        for &i in &fixed_us {
+            for (x, w) in base.iter_mut().zip(p.wmat(i)) {
+                *x += w;
+            }
+        }
+        if free.is_empty() {
+            let mut l = base.clone();
+            let v = cholesky_logdet(&mut l, s, p.singular_tol).unwrap_or(f64::NEG_INFINITY);
+            self.offer(v, fixed_us, false);
+            self.close(v);
+            return None;
+        }
+        // Rank count.
+        let rank_fixed: usize = fixed_us.iter().map(|&i| p.ranks[i]).sum();
+        let rk: Vec<f64> = free.iter().map(|&i| p.ranks[i] as f64).collect();
+        let wf: Vec<f64> = free.iter().map(|&i| p.weights[i]).collect();
+        let mut order = Vec::new();
+        let rank_free = knapsack_lp(&rk, &wf, p.unit_weights, b, &mut order);
+        if (rank_fixed as f64 + rank_free) < s as f64 - 1e-9 {
+            self.close(f64::NEG_INFINITY);
+            return None;
+        }
+        // Singular W_F + W_C: every completion is singular.
+        let mut l = base.clone();
+        for &i in &free {
+            for (x, w) in l.iter_mut().zip(p.wmat(i)) {
+                *x += w;
+            }
+        }
+        if cholesky_logdet(&mut l, s, p.singular_tol).is_none() {
+            self.close(f64::NEG_INFINITY);
+            return None;
+        }
+        // Enumerate when cheaper than bounding.
+        let n = free.len();
+        let qbar = (free.iter().map(|&i| p.ranks[i]).sum::<usize>() as f64 / n as f64).max(1.0);
+        let sf = s as f64;
+        let bound_cost = iters as f64 * (n as f64 * sf * sf * qbar + sf * sf * sf);
+        let leaf_cost = sf * sf * sf / 3.0 + 2.0 * sf * sf;
+        let cap = (self.opts.enum_factor * bound_cost / leaf_cost).min(1e12) as u64;
+        let count = p.count_completions(&free, b, cap);
+        if count <= cap {
+            let (v, t) = p.best_completion(&base, &free, b, count > 20_000);
+            let mut set = fixed_us;
+            set.extend(t);
+            self.offer(v, set, false);
+            self.close(v);
+            return None;
+        }
+        // Relaxation.
+        let mut x: Vec<f64> = free.iter().map(|&i| warm[i] as f64).collect();
+        let level = self.level();
+        let r = self
+            .p
+            .node_bound(&base, &fixed_us, &free, b, rank_free, &mut x, iters, level);
+        let bound = r.bound.min(parent_bound);
+        if r.pruned || bound < level {
+            self.close(bound);
+            return None;
+        }
+        // Rounding heuristic.
+        let mut ord: Vec<usize> = (0..n).collect();
+        ord.sort_by(|&a, &c| x[c].total_cmp(&x[a]).then(a.cmp(&c)));
+        let mut set = fixed_us.clone();
+        let mut left = b;
+        for &t in &ord {
+            if self.p.weights[free[t]] <= left + 1e-12 {
+                left -= self.p.weights[free[t]];
+                set.push(free[t]);
+            }
+        }
+        let mut buf = Vec::new();
+        let v = self.p.logdet_set(&set, 0.0, self.p.singular_tol, &mut buf);
+        self.offer(v, set, true);
+        let level = self.level();
+        if bound < level {
+            self.close(bound);
+            return None;
+        }
+        // Variable fixing from the node's linear bound (bound::fixings).
+        let (out, inn) = bound::fixings(r.lin_const, &r.lin, &wf, self.p.unit_weights, b, level);
+        let mut excluded = excluded;
+        for &t in &out {
+            let i = free[t];
+            excluded[i / 64] |= 1 << (i % 64);
+            x[t] = 0.0;
+        }
+        let mut xf = vec![0.0f32; self.p.k];
+        for &i in &fixed_us {
+            xf[i] = 1.0;
+        }
+        for (t, &i) in free.iter().enumerate() {
+            xf[i] = x[t] as f32;
+        }
+        if !inn.is_empty() || 4 * out.len() >= n {
+            // A changed node: bound it again (fixing in strengthens the projected bound).
+            let mut fixed = fixed;
+            fixed.extend(inn.iter().map(|&t| free[t] as u32));
+            fixed.sort_unstable();
+            let used: f64 = fixed.iter().map(|&i| self.p.weights[i as usize]).sum();
+            if used > self.p.budget + 1e-12 {
+                self.close(bound.min(level));
+                return None;
+            }
+            for &t in &inn {
+                xf[free[t]] = 1.0;
+            }
+            return self.evaluate(fixed, excluded, depth, &xf, bound, iters);
+        }
+        Some(Node {
+            bound,
+            depth,
+            seq: 0,
+            fixed,
+            excluded,
+            x: xf,
+        })
+    }
 }
 
 /// Exact best-first branch and bound for (6.10), resumable in steps (so that a caller can
@@ -239,8 +455,21 @@ impl BranchAndBound {
         let root_x = vec![0.0f32; k];
         let excluded = vec![0u64; k.div_ceil(64)];
         let iters = bb.opts.root_iters;
-        if let Some(node) = bb.evaluate(Vec::new(), excluded, 0, &root_x, f64::INFINITY, iters) {
-            bb.heap.push(node);
+        let root = Child {
+            fixed: Vec::new(),
+            excluded,
+            depth: 0,
+            warm: root_x,
+            parent_bound: f64::INFINITY,
+            iters,
+        };
+        if let Some(node) = bb.evaluate_all(vec![root]).pop() {
+            bb.round_root(&node.x);
+            if node.bound >= bb.level() {
+                bb.heap.push(node);
+            } else {
+                bb.close(node.bound);
+            }
         }
         bb.record();
         Ok(bb)
@@ -393,155 +622,110 @@ impl BranchAndBound {
         }
     }
 
+    /// Randomised roundings of the root relaxation `x`: `opts.roundings` sets drawn without
+    /// replacement with probabilities proportional to `x + 0.02` (a fixed-seed generator, so the
+    /// result is deterministic) until the budget is used, each improved by the swap local
+    /// search and offered as incumbent.
+    fn round_root(&mut self, x: &[f32]) {
+        let k = self.p.k;
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut buf = Vec::new();
+        for _ in 0..self.opts.roundings {
+            let mut p: Vec<f64> = x.iter().map(|&v| v.max(0.0) as f64 + 0.02).collect();
+            let mut set = Vec::new();
+            let mut left = self.p.budget;
+            loop {
+                for (i, pi) in p.iter_mut().enumerate() {
+                    if self.p.weights[i] > left + 1e-12 {
+                        *pi = 0.0;
+                    }
+                }
+                let total: f64 = p.iter().sum();
+                if total <= 0.0 {
+                    break;
+                }
+                let mut u = uniform() * total;
+                let mut pick = k - 1;
+                for (i, &pi) in p.iter().enumerate() {
+                    if u < pi {
+                        pick = i;
+                        break;
+                    }
+                    u -= pi;
+                }
+                if p[pick] == 0.0 {
+                    break;
+                }
+                set.push(pick);
+                left -= self.p.weights[pick];
+                p[pick] = 0.0;
+            }
+            let mut evals = 0;
+            self.p.local_search(&mut set, &mut evals);
+            let v = self.p.logdet_set(&set, 0.0, self.p.singular_tol, &mut buf);
+            self.offer(v, set, false);
+        }
+    }
+
     fn close(&mut self, v: f64) {
         if v > self.max_closed {
             self.max_closed = v;
         }
     }
 
-    /// Evaluates a node: closes it (returns `None`) or returns it with its bound.
-    fn evaluate(
-        &mut self,
-        fixed: Vec<u32>,
-        excluded: Vec<u64>,
-        depth: u32,
-        warm: &[f32],
-        parent_bound: f64,
-        iters: usize,
-    ) -> Option<Node> {
-        self.nodes += 1;
-        let p = &self.p;
-        let s = p.s;
-        let ss = s * s;
-        let used: f64 = fixed.iter().map(|&i| p.weights[i as usize]).sum();
-        let b = p.budget - used;
-        let mut isfixed = vec![false; p.k];
-        for &i in &fixed {
-            isfixed[i as usize] = true;
-        }
-        let free: Vec<usize> = (0..p.k)
-            .filter(|&i| !isfixed[i] && !bit(&excluded, i) && p.weights[i] <= b + 1e-12)
-            .collect();
-        let fixed_us: Vec<usize> = fixed.iter().map(|&i| i as usize).collect();
-        let mut base = vec![0.0; ss];
-        for &i in &fixed_us {
-            for (x, w) in base.iter_mut().zip(p.wmat(i)) {
-                *x += w;
+    /// Evaluates nodes (in parallel when there are several) against the current incumbent and
+    /// merges the results in order: incumbents offered, closed bounds, open nodes numbered.
+    fn evaluate_all(&mut self, children: Vec<Child>) -> Vec<Node> {
+        let (p, opts, target_logdet, best) = (&self.p, &self.opts, self.target_logdet, self.best);
+        let run = |c: &Child| {
+            let mut ctx = Ctx {
+                p,
+                opts,
+                target_logdet,
+                best,
+                out: Eval {
+                    nodes: 0,
+                    offers: Vec::new(),
+                    closed: f64::NEG_INFINITY,
+                    node: None,
+                },
+            };
+            let node = ctx.evaluate(
+                c.fixed.clone(),
+                c.excluded.clone(),
+                c.depth,
+                &c.warm,
+                c.parent_bound,
+                c.iters,
+            );
+            ctx.out.node = node;
+            ctx.out
+        };
+        let outs: Vec<Eval> = if children.len() > 1 {
+            children.par_iter().map(run).collect()
+        } else {
+            children.iter().map(run).collect()
+        };
+        let mut nodes = Vec::new();
+        for e in outs {
+            self.nodes += e.nodes;
+            for (v, set) in e.offers {
+                self.offer(v, set, false);
+            }
+            self.close(e.closed);
+            if let Some(mut n) = e.node {
+                self.seq += 1;
+                n.seq = self.seq;
+                nodes.push(n);
             }
         }
-        if free.is_empty() {
-            let mut l = base.clone();
-            let v = cholesky_logdet(&mut l, s, p.singular_tol).unwrap_or(f64::NEG_INFINITY);
-            self.offer(v, fixed_us, false);
-            self.close(v);
-            return None;
-        }
-        // Rank count.
-        let rank_fixed: usize = fixed_us.iter().map(|&i| p.ranks[i]).sum();
-        let rk: Vec<f64> = free.iter().map(|&i| p.ranks[i] as f64).collect();
-        let wf: Vec<f64> = free.iter().map(|&i| p.weights[i]).collect();
-        let mut order = Vec::new();
-        let rank_free = knapsack_lp(&rk, &wf, p.unit_weights, b, &mut order);
-        if (rank_fixed as f64 + rank_free) < s as f64 - 1e-9 {
-            self.close(f64::NEG_INFINITY);
-            return None;
-        }
-        // Singular W_F + W_C: every completion is singular.
-        let mut l = base.clone();
-        for &i in &free {
-            for (x, w) in l.iter_mut().zip(p.wmat(i)) {
-                *x += w;
-            }
-        }
-        if cholesky_logdet(&mut l, s, p.singular_tol).is_none() {
-            self.close(f64::NEG_INFINITY);
-            return None;
-        }
-        // Enumerate when cheaper than bounding.
-        let n = free.len();
-        let qbar = (free.iter().map(|&i| p.ranks[i]).sum::<usize>() as f64 / n as f64).max(1.0);
-        let sf = s as f64;
-        let bound_cost = iters as f64 * (n as f64 * sf * sf * qbar + sf * sf * sf);
-        let leaf_cost = sf * sf * sf / 3.0 + 2.0 * sf * sf;
-        let cap = (self.opts.enum_factor * bound_cost / leaf_cost).min(1e12) as u64;
-        let count = p.count_completions(&free, b, cap);
-        if count <= cap {
-            let (v, t) = p.best_completion(&base, &free, b, count > 20_000);
-            let mut set = fixed_us;
-            set.extend(t);
-            self.offer(v, set, false);
-            self.close(v);
-            return None;
-        }
-        // Relaxation.
-        let mut x: Vec<f64> = free.iter().map(|&i| warm[i] as f64).collect();
-        let level = self.level();
-        let r = self
-            .p
-            .node_bound(&base, &fixed_us, &free, b, rank_free, &mut x, iters, level);
-        let bound = r.bound.min(parent_bound);
-        if r.pruned || bound < level {
-            self.close(bound);
-            return None;
-        }
-        // Rounding heuristic.
-        let mut ord: Vec<usize> = (0..n).collect();
-        ord.sort_by(|&a, &c| x[c].total_cmp(&x[a]).then(a.cmp(&c)));
-        let mut set = fixed_us.clone();
-        let mut left = b;
-        for &t in &ord {
-            if self.p.weights[free[t]] <= left + 1e-12 {
-                left -= self.p.weights[free[t]];
-                set.push(free[t]);
-            }
-        }
-        let mut buf = Vec::new();
-        let v = self.p.logdet_set(&set, 0.0, self.p.singular_tol, &mut buf);
-        self.offer(v, set, true);
-        let level = self.level();
-        if bound < level {
-            self.close(bound);
-            return None;
-        }
-        // Variable fixing from the node's linear bound (bound::fixings).
-        let (out, inn) = bound::fixings(r.lin_const, &r.lin, &wf, self.p.unit_weights, b, level);
-        let mut excluded = excluded;
-        for &t in &out {
-            let i = free[t];
-            excluded[i / 64] |= 1 << (i % 64);
-            x[t] = 0.0;
-        }
-        let mut xf = vec![0.0f32; self.p.k];
-        for &i in &fixed_us {
-            xf[i] = 1.0;
-        }
-        for (t, &i) in free.iter().enumerate() {
-            xf[i] = x[t] as f32;
-        }
-        if !inn.is_empty() || 4 * out.len() >= n {
-            // A changed node: bound it again (fixing in strengthens the projected bound).
-            let mut fixed = fixed;
-            fixed.extend(inn.iter().map(|&t| free[t] as u32));
-            fixed.sort_unstable();
-            let used: f64 = fixed.iter().map(|&i| self.p.weights[i as usize]).sum();
-            if used > self.p.budget + 1e-12 {
-                self.close(bound.min(level));
-                return None;
-            }
-            for &t in &inn {
-                xf[free[t]] = 1.0;
-            }
-            return self.evaluate(fixed, excluded, depth, &xf, bound, iters);
-        }
-        self.seq += 1;
-        Some(Node {
-            bound,
-            depth,
-            seq: self.seq,
-            fixed,
-            excluded,
-            x: xf,
-        })
+        nodes
     }
 
     /// Runs for at most `seconds` (and the overall limits); returns `true` when finished.
@@ -555,7 +739,7 @@ impl BranchAndBound {
                 self.finish(Status::Optimal);
                 return true;
             }
-            let Some(node) = self.heap.pop() else {
+            let Some(top) = self.heap.peek() else {
                 let st = if self.best == f64::NEG_INFINITY {
                     Status::Infeasible
                 } else {
@@ -564,25 +748,42 @@ impl BranchAndBound {
                 self.finish(st);
                 return true;
             };
-            if node.bound < self.level() {
+            if top.bound < self.level() {
                 // Every open node is below the pruning level.
-                self.close(node.bound);
+                let b = top.bound;
+                self.close(b);
                 self.heap.clear();
                 continue;
             }
             if self.elapsed() >= self.opts.time_limit {
-                self.heap.push(node);
                 self.finish(Status::TimeLimit);
                 return true;
             }
             if self.nodes >= self.opts.max_nodes {
-                self.heap.push(node);
                 self.finish(Status::IterationLimit);
                 return true;
             }
-            self.branch(node);
+            let level = self.level();
+            let mut children = Vec::new();
+            while children.len() < 2 * BATCH {
+                match self.heap.peek() {
+                    Some(n) if n.bound >= level => {}
+                    _ => break,
+                }
+                let node = self.heap.pop().expect("peeked");
+                children.extend(self.children(node));
+            }
+            for ch in self.evaluate_all(children) {
+                if ch.bound >= self.level() {
+                    self.heap.push(ch);
+                } else {
+                    self.close(ch.bound);
+                }
+            }
             if self.nodes >= self.next_log {
-                self.next_log = self.next_log.saturating_mul(2);
+                while self.next_log <= self.nodes {
+                    self.next_log = self.next_log.saturating_mul(2);
+                }
                 self.record();
             }
             if chunk_start.elapsed().as_secs_f64() >= seconds {
@@ -592,7 +793,9 @@ impl BranchAndBound {
         }
     }
 
-    fn branch(&mut self, node: Node) {
+    /// The two children of a node (include / exclude the free sensor with the largest relaxed
+    /// value), or the node itself as a leaf when no free sensor fits.
+    fn children(&self, node: Node) -> Vec<Child> {
         let p = &self.p;
         let used: f64 = node.fixed.iter().map(|&i| p.weights[i as usize]).sum();
         let b = p.budget - used;
@@ -609,35 +812,43 @@ impl BranchAndBound {
                 j = i;
             }
         }
-        if j == usize::MAX {
-            return;
-        }
         let iters = self.opts.node_iters;
+        if j == usize::MAX {
+            return vec![Child {
+                fixed: node.fixed,
+                excluded: node.excluded,
+                depth: node.depth,
+                warm: node.x,
+                parent_bound: node.bound,
+                iters,
+            }];
+        }
         let mut inc = node.fixed.clone();
         inc.push(j as u32);
         inc.sort_unstable();
         let mut wx = node.x.clone();
         wx[j] = 1.0;
-        let a = self.evaluate(
-            inc,
-            node.excluded.clone(),
-            node.depth + 1,
-            &wx,
-            node.bound,
+        let a = Child {
+            fixed: inc,
+            excluded: node.excluded.clone(),
+            depth: node.depth + 1,
+            warm: wx,
+            parent_bound: node.bound,
             iters,
-        );
+        };
         let mut exc = node.excluded;
         exc[j / 64] |= 1 << (j % 64);
         let mut wx = node.x;
         wx[j] = 0.0;
-        let c = self.evaluate(node.fixed, exc, node.depth + 1, &wx, node.bound, iters);
-        for ch in [a, c].into_iter().flatten() {
-            if ch.bound >= self.level() {
-                self.heap.push(ch);
-            } else {
-                self.close(ch.bound);
-            }
-        }
+        let c = Child {
+            fixed: node.fixed,
+            excluded: exc,
+            depth: node.depth + 1,
+            warm: wx,
+            parent_bound: node.bound,
+            iters,
+        };
+        vec![a, c]
     }
 
     fn finish(&mut self, st: Status) {

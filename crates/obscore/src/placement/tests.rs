@@ -548,3 +548,78 @@ fn placement_branch_and_bound_equals_exhaustive_with_rank_excess_and_weights() {
         }
     }
 }
+
+/// Probe of a larger search: `PROBE="k s r seconds node_iters" cargo test --release -p obscore
+/// placement_probe_large -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn placement_probe_large() {
+    let spec = std::env::var("PROBE").unwrap_or_else(|_| "200 20 10 20 40".into());
+    let v: Vec<f64> = spec
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let (k, s, r) = (v[0] as usize, v[1] as usize, v[2]);
+    for seed in 0..1 {
+        let g = random_gramians(k, s, 2, 5000 + seed);
+        let p = problem(&g, k, s, r);
+        let t = Instant::now();
+        let gr = p.greedy(true);
+        let bb = p
+            .branch_and_bound(BnbOptions {
+                time_limit: v[3],
+                node_iters: v[4] as usize,
+                ..BnbOptions::default()
+            })
+            .unwrap();
+        println!(
+            "seed {seed}: greedy {:.4} bnb {:.4} lb {:.4} gap {:.4} {:?} nodes {} in {:.1}s; first \
+             incumbent {:?}",
+            gr.cost,
+            bb.cost,
+            bb.lower_bound,
+            bb.cost - bb.lower_bound,
+            bb.status,
+            bb.nodes,
+            t.elapsed().as_secs_f64(),
+            bb.history.first()
+        );
+    }
+}
+
+#[test]
+fn placement_branch_and_bound_is_independent_of_the_thread_count() {
+    // Large enough for batches of parallel node evaluations and parallel loops inside them.
+    let (k, s, r) = (60, 10, 5);
+    let g = random_gramians(k, s, 2, 4242);
+    let p = problem(&g, k, s, r as f64);
+    let opts = BnbOptions {
+        max_nodes: 400,
+        ..BnbOptions::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut bb = BranchAndBound::new(p.clone(), opts.clone()).unwrap();
+            while !bb.step(f64::INFINITY) {}
+            (bb.result(), bb.state().open)
+        })
+    };
+    let (one, open1) = run(1);
+    assert!(
+        one.nodes >= 100,
+        "the search must branch: {} nodes",
+        one.nodes
+    );
+    for threads in [2, 3] {
+        let (other, open) = run(threads);
+        assert_eq!(other.sensors, one.sensors);
+        assert_eq!(other.cost.to_bits(), one.cost.to_bits());
+        assert_eq!(other.lower_bound.to_bits(), one.lower_bound.to_bits());
+        assert_eq!((other.nodes, other.status), (one.nodes, one.status));
+        assert_eq!(open, open1);
+    }
+}
