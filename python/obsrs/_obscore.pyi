@@ -256,9 +256,11 @@ class PlacementBnb:
         max_nodes: int | None = None,
         target: float | None = None,
         initial: Sequence[int] | None = None,
+        strengthened: bool = True,
     ) -> Self:
         """``gap_tol`` defaults to ``DEFAULTS["gap_tol"]``; ``time_limit`` in seconds (default:
-        none); ``initial`` an incumbent sensor set."""
+        none); ``initial`` an incumbent sensor set; ``strengthened=False`` is the plain search
+        (concavity bound only, no fixing, no batches, no roundings: the benchmark baseline)."""
 
     def step(self, seconds: float) -> bool:
         """Runs for at most ``seconds``; returns True when finished."""

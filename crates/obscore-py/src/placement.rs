@@ -153,7 +153,7 @@ impl PyProblem {
 pub struct PyBnb {
     inner: BranchAndBound,
     problem: Py<PyProblem>,
-    /// (gap_tol, time_limit, max_nodes, target, initial) as given
+    /// (gap_tol, time_limit, max_nodes, target, initial, strengthened) as given
     options: Py<PyTuple>,
 }
 
@@ -184,6 +184,7 @@ type StateTuple = (
 );
 
 /// The options of a search and the tuple (of the constructor's arguments) they pickle as.
+/// `strengthened = false` is the plain search of `BnbOptions::plain` (the benchmark baseline).
 fn options(
     py: Python<'_>,
     gap_tol: f64,
@@ -191,15 +192,28 @@ fn options(
     max_nodes: Option<u64>,
     target: Option<f64>,
     initial: Option<Vec<usize>>,
+    strengthened: bool,
 ) -> PyResult<(BnbOptions, Py<PyTuple>)> {
-    let args = (gap_tol, time_limit, max_nodes, target, initial.clone());
+    let args = (
+        gap_tol,
+        time_limit,
+        max_nodes,
+        target,
+        initial.clone(),
+        strengthened,
+    );
+    let base = if strengthened {
+        BnbOptions::default()
+    } else {
+        BnbOptions::plain()
+    };
     let opts = BnbOptions {
         gap_tol,
         time_limit,
         max_nodes: max_nodes.unwrap_or(u64::MAX),
         target,
         initial,
-        ..BnbOptions::default()
+        ..base
     };
     Ok((opts, args.into_pyobject(py)?.unbind()))
 }
@@ -269,7 +283,8 @@ fn state_from_tuple(t: StateTuple) -> PyResult<BnbState> {
 impl PyBnb {
     #[new]
     #[pyo3(signature = (problem, gap_tol=GAP_TOL, time_limit=f64::INFINITY, max_nodes=None,
-                        target=None, initial=None))]
+                        target=None, initial=None, strengthened=true))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         problem: Bound<'_, PyProblem>,
@@ -278,8 +293,17 @@ impl PyBnb {
         max_nodes: Option<u64>,
         target: Option<f64>,
         initial: Option<Vec<usize>>,
+        strengthened: bool,
     ) -> PyResult<Self> {
-        let (opts, args) = options(py, gap_tol, time_limit, max_nodes, target, initial)?;
+        let (opts, args) = options(
+            py,
+            gap_tol,
+            time_limit,
+            max_nodes,
+            target,
+            initial,
+            strengthened,
+        )?;
         let p = problem.get().inner.clone();
         let inner = py.detach(|| BranchAndBound::new(p, opts)).py()?;
         Ok(PyBnb::with(inner, problem, args))
@@ -296,9 +320,18 @@ impl PyBnb {
         max_nodes: Option<u64>,
         target: Option<f64>,
         initial: Option<Vec<usize>>,
+        strengthened: bool,
         state: StateTuple,
     ) -> PyResult<Self> {
-        let (opts, args) = options(py, gap_tol, time_limit, max_nodes, target, initial)?;
+        let (opts, args) = options(
+            py,
+            gap_tol,
+            time_limit,
+            max_nodes,
+            target,
+            initial,
+            strengthened,
+        )?;
         let state = state_from_tuple(state)?;
         let inner = BranchAndBound::resume(problem.get().inner.clone(), opts, state).py()?;
         Ok(PyBnb::with(inner, problem, args))

@@ -288,11 +288,16 @@ def _reporter(progress: bool | ProgressCallback, method: str) -> ProgressCallbac
     if callable(progress):
         return progress
     if progress:
+        what = "nodes" if method == "branch-and-bound" else "iteration"
+        last = [0, 0.0]  # the previous line's (iteration, seconds), for the rate
 
         def report(it: int, lower: float, upper: float, t: float) -> None:
+            dt = t - last[1]
+            rate = f", {(it - last[0]) / dt:.0f} {what}/s" if dt > 0 and it >= last[0] else ""
+            last[0], last[1] = it, t
             print(
-                f"[place_sensors {method}] iteration {it}: lower {lower:.6g} "
-                f"upper {upper:.6g} gap {_gap(upper, lower):.3g} ({t:.1f} s)",
+                f"[place_sensors {method}] {what} {it}: incumbent {upper:.6g} "
+                f"bound {lower:.6g} gap {_gap(upper, lower):.3g} ({t:.1f} s{rate})",
                 file=sys.stderr,
                 flush=True,
             )
@@ -548,12 +553,17 @@ def place_sensors(
         One of :data:`PLACEMENT_METHODS`:
 
         - ``"branch-and-bound"`` (default): exact best-first branch and bound in Rust. Node
-          bound: concavity of ``log det`` gives, for any ``M0`` positive definite,
-          ``log det M <= log det M0 + tr(M0^-1 M) - s``; over the completions of a node this
-          is bounded by the top-k (knapsack) sum of ``tr(M0^-1 W_i)``. ``M0`` is an iterate of
-          an approximate solve of the node's continuous relaxation; the bound is valid for
-          every iterate. Incumbent from greedy, swaps and rounding; small subtrees are
-          enumerated. Certifies the optimum.
+          bounds: the concavity bound (concavity of ``log det`` gives, for any ``M0`` positive
+          definite, ``log det M <= log det M0 + tr(M0^-1 M) - s``, bounded over the
+          completions by the top-k (knapsack) sum of ``tr(M0^-1 W_i)``, ``M0`` an iterate of
+          the node's continuous relaxation) and, where the completions have little rank to
+          spare (``r * rank W_i`` close to ``s``), the projected bound: ``log det G_F^T G_F``
+          of the fixed sensors plus the concavity bound of the placement problem projected
+          onto the complement of their range (plus an excess term when the ranks exceed it).
+          Variable fixing from the bounds' traces, an incumbent from greedy, swaps, randomised
+          roundings of the root relaxation and node roundings; small subtrees are enumerated;
+          batches of open nodes are evaluated in parallel (results independent of the number
+          of threads). Certifies the optimum.
         - ``"outer-approximation"``: Algorithm 2 of the dissertation, MILP masters (6.12)
           solved by HiGHS through cvxpy with cuts from the gradient (6.11) at each visited
           point, started at the continuous relaxation. Reports the bounds it reaches; on all
@@ -573,8 +583,10 @@ def place_sensors(
     gap_tol : float, optional
         Absolute optimality tolerance in nats.
     progress : bool or callable, optional
-        ``True`` prints progress lines to stderr; a callable receives
-        ``(iteration, lower, upper, seconds)``.
+        ``True`` prints progress lines to stderr (incumbent, bound, gap, and nodes per second
+        for the branch and bound); a callable receives ``(iteration, lower, upper, seconds)``
+        (``iteration`` is the node count for the branch and bound). The same rows are kept in
+        the result's ``history``, to plot the convergence.
     singular_tol : float, optional
         Cholesky pivot (Jacobi-scaled units) at or below which a sum counts as singular
         (cost ``+inf``).

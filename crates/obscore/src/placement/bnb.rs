@@ -38,6 +38,28 @@ pub struct BnbOptions {
     /// Randomised roundings of the root relaxation, each improved by the swap local search
     /// (exchange moves with determinant-lemma gains), offered as incumbents.
     pub roundings: usize,
+    /// Use the projected bound of [`super::bound::Projected`] where it applies (else only the
+    /// concavity bound of the full node).
+    pub projected: bool,
+    /// Variable fixing from the node bounds ([`super::bound::fixings`]).
+    pub fixing: bool,
+    /// Open nodes branched on together (their children evaluated in parallel); a constant of
+    /// the search, never the thread count, so results do not depend on the threads.
+    pub batch: usize,
+}
+
+impl BnbOptions {
+    /// The search as it was before the projected bound, the fixing, the batches and the
+    /// roundings (the benchmark's baseline).
+    pub fn plain() -> BnbOptions {
+        BnbOptions {
+            roundings: 0,
+            projected: false,
+            fixing: false,
+            batch: 1,
+            ..BnbOptions::default()
+        }
+    }
 }
 
 impl Default for BnbOptions {
@@ -53,6 +75,9 @@ impl Default for BnbOptions {
             initial: None,
             ils_rounds: 100,
             roundings: 24,
+            projected: true,
+            fixing: true,
+            batch: BATCH,
         }
     }
 }
@@ -100,6 +125,9 @@ fn check_options(opts: &BnbOptions) -> Result<()> {
             format!("must be > 0, got {}", opts.time_limit),
         ));
     }
+    if opts.batch == 0 {
+        return Err(Error::value("batch", "must be >= 1"));
+    }
     if let Some(t) = opts.target {
         if t.is_nan() {
             return Err(Error::value("max_cost", "must not be NaN"));
@@ -123,10 +151,10 @@ fn bit(bits: &[u64], i: usize) -> bool {
     bits[i / 64] >> (i % 64) & 1 == 1
 }
 
-/// Nodes popped from the heap and branched on together; their children are evaluated in
-/// parallel against the same incumbent and merged in order, so the search does not depend on
-/// the number of threads (a constant, never the thread count).
-const BATCH: usize = 8;
+/// Default of [`BnbOptions::batch`]: nodes popped from the heap and branched on together; their
+/// children are evaluated in parallel against the same incumbent and merged in order, so the
+/// search does not depend on the number of threads (a constant, never the thread count).
+pub const BATCH: usize = 8;
 
 /// A node to evaluate: its fixings, the parent's relaxed point and bound.
 struct Child {
@@ -265,9 +293,21 @@ impl Ctx<'_> {
         // Relaxation.
         let mut x: Vec<f64> = free.iter().map(|&i| warm[i] as f64).collect();
         let level = self.level();
-        let r = self
-            .p
-            .node_bound(&base, &fixed_us, &free, b, rank_free, &mut x, iters, level);
+        let r = if self.opts.projected {
+            self.p
+                .node_bound(&base, &fixed_us, &free, b, rank_free, &mut x, iters, level)
+        } else {
+            let r = self
+                .p
+                .relax(&base, &fixed_us, &free, b, &mut x, iters, level);
+            bound::NodeBound {
+                bound: r.bound,
+                pruned: r.pruned,
+                lin_const: r.lin_const,
+                lin: r.lin,
+                projected: false,
+            }
+        };
         let bound = r.bound.min(parent_bound);
         if r.pruned || bound < level {
             self.close(bound);
@@ -293,7 +333,11 @@ impl Ctx<'_> {
             return None;
         }
         // Variable fixing from the node's linear bound (bound::fixings).
-        let (out, inn) = bound::fixings(r.lin_const, &r.lin, &wf, self.p.unit_weights, b, level);
+        let (out, inn) = if self.opts.fixing {
+            bound::fixings(r.lin_const, &r.lin, &wf, self.p.unit_weights, b, level)
+        } else {
+            (Vec::new(), Vec::new())
+        };
         let mut excluded = excluded;
         for &t in &out {
             let i = free[t];
@@ -765,7 +809,7 @@ impl BranchAndBound {
             }
             let level = self.level();
             let mut children = Vec::new();
-            while children.len() < 2 * BATCH {
+            while children.len() < 2 * self.opts.batch {
                 match self.heap.peek() {
                     Some(n) if n.bound >= level => {}
                     _ => break,

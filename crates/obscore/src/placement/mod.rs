@@ -48,7 +48,7 @@ mod relax;
 #[cfg(test)]
 mod tests;
 
-pub use bnb::{BnbOptions, BnbState, BranchAndBound, OpenNode};
+pub use bnb::{BnbOptions, BnbState, BranchAndBound, OpenNode, BATCH};
 pub use exhaustive::binomial;
 
 use faer::{Mat, Side};
