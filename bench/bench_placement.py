@@ -4,8 +4,15 @@ Families (W_i = G_i G_i^T, G_i s x 2 standard normal):
   A: K = 40 candidates, s = 10, r = 5: time to certify, nodes; every method against the
      exhaustive optimum; NumPy baselines (batched slogdet enumeration, plain greedy).
   B: K = 200, s = 20, r = 10: incumbent and certified gap after a time budget (default 60 s).
+  I: K = 100, s = 15, r = 8 (rank excess 1): certified within the budget?
+
+"branch-and-bound" is the default search (projected bound, fixing, parallel batches,
+roundings); "B&B plain" is the search before them (concavity bound only, sequential:
+``PlacementBnb(strengthened=False)``), run in the same process as the baseline; the gap over
+time of both is printed from their histories. Report the machine load (printed) with the ratios.
 
 Run: python bench/bench_placement.py [--budget 60] [--seeds 3] [--oa-time 60] [--skip-oa]
+     [--families ABI]
 """
 
 from __future__ import annotations
@@ -13,11 +20,16 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
+import os
 import time
 
 import numpy as np
 
+from obsrs import _obscore
 from obsrs.network import place_sensors
+from obsrs.network.placement import _from_dict, _problem
+
+CHECKPOINTS = (1.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0)
 
 
 def instance(k: int, s: int, seed: int) -> np.ndarray:
@@ -78,6 +90,45 @@ def run(method, w, r, **kw):
     return p, time.perf_counter() - t0
 
 
+def plain_bnb(w: np.ndarray, r: int, time_limit: float):
+    """The branch and bound as it was before issue 13 (the baseline)."""
+    t0 = time.perf_counter()
+    bnb = _obscore.PlacementBnb(
+        _problem(w, float(r), None, _obscore.SINGULAR_TOL),
+        time_limit=time_limit,
+        strengthened=False,
+    )
+    while not bnb.step(1.0):
+        pass
+    return _from_dict(bnb.result(), "branch-and-bound"), time.perf_counter() - t0
+
+
+def gap_at(history, t: float) -> float:
+    """The certified gap (upper - lower) of the last history row at or before ``t`` seconds."""
+    rows = [h for h in history if h[3] <= t]
+    if not rows:
+        return math.inf
+    _, lower, upper, _ = rows[-1]
+    return upper - lower if math.isfinite(upper) and math.isfinite(lower) else math.inf
+
+
+def gap_over_time(family, seed, runs, budget):
+    cps = [c for c in CHECKPOINTS if c <= budget] + ([budget] if budget not in CHECKPOINTS else [])
+    print(f"{family} seed {seed} certified gap over time (nats):")
+    print("  " + f"{'method':<18}" + "".join(f"{c:>8.0f}s" for c in cps))
+    for name, p in runs:
+        gaps = [gap_at(p.history, c) if c < budget else p.gap for c in cps]
+        print("  " + f"{name:<18}" + "".join(f"{g:>9.3f}" for g in gaps))
+
+
+def uptime() -> str:
+    try:
+        with open("/proc/loadavg") as f:
+            return "load average " + " ".join(f.read().split()[:3])
+    except OSError:
+        return "load unknown"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=float, default=60.0, help="B&B seconds on family B")
@@ -85,8 +136,19 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--skip-oa", action="store_true")
     ap.add_argument("--skip-numpy", action="store_true")
+    ap.add_argument("--families", default="ABI", help="which families to run (A, B, I)")
     args = ap.parse_args()
+    print(f"start: {uptime()} on {os.cpu_count()} cores")
+    if "A" in args.families:
+        family_a(args)
+    if "B" in args.families:
+        family_b(args)
+    if "I" in args.families:
+        family_i(args)
+    print(f"end: {uptime()}")
 
+
+def family_a(args) -> None:
     header("A: K=40, s=10, r=5 ('vs best' = cost minus the exhaustive optimum)")
     summary = []
     for seed in range(args.seeds):
@@ -108,6 +170,8 @@ def main() -> None:
             bb.status,
             opt,
         )
+        pl, tpl = plain_bnb(w, 5, math.inf)
+        row("A", seed, "B&B plain", pl.cost, pl.lower_bound, pl.nodes_explored, tpl, pl.status, opt)
         gr, tgr = run("greedy", w, 5)
         row(
             "A",
@@ -142,23 +206,31 @@ def main() -> None:
             t0 = time.perf_counter()
             c = numpy_greedy(w, 5)
             row("A", seed, "numpy greedy", c, -math.inf, 5, time.perf_counter() - t0, "-", opt)
-        summary.append((tbb, bb.nodes_explored, gr.cost - opt))
+        summary.append((tbb, bb.nodes_explored, gr.cost - opt, tpl, pl.nodes_explored))
     if summary:
         t = [s[0] for s in summary]
+        tp = [s[3] for s in summary]
         print(
             f"A summary: B&B certified in {np.mean(t):.2f} s mean / {max(t):.2f} s max, "
-            f"{np.mean([s[1] for s in summary]):.0f} nodes mean; greedy+swap gap "
-            f"{np.mean([s[2] for s in summary]):.4f} nats mean"
+            f"{np.mean([s[1] for s in summary]):.0f} nodes mean (B&B plain {np.mean(tp):.2f} s, "
+            f"{np.mean([s[4] for s in summary]):.0f} nodes: "
+            f"ratio {np.mean(tp) / np.mean(t):.2f}x); "
+            f"greedy+swap gap {np.mean([s[2] for s in summary]):.4f} nats mean ({uptime()})"
         )
+
+
+def family_b(args) -> None:
 
     header(f"B: K=200, s=20, r=10, {args.budget:.0f} s budget ('vs best' = cost minus best found)")
     for seed in range(args.seeds):
         w = instance(200, 20, 100 + seed)
         bb, tbb = run("branch-and-bound", w, 10, time_limit=args.budget)
+        pl, tpl = plain_bnb(w, 10, args.budget)
         gr, tgr = run("greedy", w, 10)
         rl, trl = run("relaxation", w, 10)
         res = [
             ("branch-and-bound", bb, tbb, bb.nodes_explored),
+            ("B&B plain", pl, tpl, pl.nodes_explored),
             ("greedy+swap", gr, tgr, gr.nodes_explored),
             ("relaxation", rl, trl, 1),
         ]
@@ -176,8 +248,30 @@ def main() -> None:
         print(
             f"B seed {seed}: best cost {best:.5f}, best certified lower bound {lower:.5f}, "
             f"certified gap {best - lower:.4f} nats; greedy+swap leaves {gr.cost - best:.4f} "
-            f"to the best found and at most {gr.cost - lower:.4f} to the optimum"
+            f"to the best found and at most {gr.cost - lower:.4f} to the optimum ({uptime()})"
         )
+        gap_over_time("B", seed, [("branch-and-bound", bb), ("B&B plain", pl)], args.budget)
+
+
+def family_i(args) -> None:
+    header(f"I: K=100, s=15, r=8, {args.budget:.0f} s budget ('vs best' = cost minus best found)")
+    for seed in range(args.seeds):
+        w = instance(100, 15, 200 + seed)
+        bb, tbb = run("branch-and-bound", w, 8, time_limit=args.budget)
+        pl, tpl = plain_bnb(w, 8, args.budget)
+        gr, tgr = run("greedy", w, 8)
+        best = min(bb.cost, pl.cost, gr.cost)
+        for name, p, t, n in [
+            ("branch-and-bound", bb, tbb, bb.nodes_explored),
+            ("B&B plain", pl, tpl, pl.nodes_explored),
+            ("greedy+swap", gr, tgr, gr.nodes_explored),
+        ]:
+            row("I", seed, name, p.cost, p.lower_bound, n, t, p.status, best)
+        print(
+            f"I seed {seed}: branch-and-bound {bb.status} in {tbb:.1f} s (gap {bb.gap:.4f}), "
+            f"B&B plain {pl.status} in {tpl:.1f} s (gap {pl.gap:.4f}) ({uptime()})"
+        )
+        gap_over_time("I", seed, [("branch-and-bound", bb), ("B&B plain", pl)], args.budget)
 
 
 if __name__ == "__main__":
