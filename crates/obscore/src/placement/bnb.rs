@@ -43,6 +43,9 @@ pub struct BnbOptions {
     pub projected: bool,
     /// Variable fixing from the node bounds ([`super::bound::fixings`]).
     pub fixing: bool,
+    /// Largest rank excess at which the projected bound is tried (then beside the concavity
+    /// bound, keeping the smaller).
+    pub max_excess: usize,
     /// Open nodes branched on together (their children evaluated in parallel); a constant of
     /// the search, never the thread count, so results do not depend on the threads.
     pub batch: usize,
@@ -77,6 +80,7 @@ impl Default for BnbOptions {
             roundings: 24,
             projected: true,
             fixing: true,
+            max_excess: bound::MAX_EXCESS,
             batch: BATCH,
         }
     }
@@ -294,8 +298,17 @@ impl Ctx<'_> {
         let mut x: Vec<f64> = free.iter().map(|&i| warm[i] as f64).collect();
         let level = self.level();
         let r = if self.opts.projected {
-            self.p
-                .node_bound(&base, &fixed_us, &free, b, rank_free, &mut x, iters, level)
+            self.p.node_bound(
+                &base,
+                &fixed_us,
+                &free,
+                b,
+                rank_free,
+                &mut x,
+                iters,
+                level,
+                self.opts.max_excess,
+            )
         } else {
             let r = self
                 .p

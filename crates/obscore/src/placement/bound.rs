@@ -67,8 +67,10 @@ pub(super) fn concavity(at: &Linearisation<'_>, order: &mut Vec<usize>) -> (f64,
 /// Ŵ_j = Uᵀ W_j U (d × d),   c(T) = Σ_{j ∈ T} c_j,   c_j = tr(A⁻¹ Qᵀ W_j Q) = ‖N⁻¹ G_Fᵀ G_j‖²_F
 /// ```
 ///
-/// (`N = G_Fᵀ G_F`; the last step is concavity of `log`: `Σ log(1 + μ_i) ≤ e log(1 + Σ μ_i / e)`
-/// and `Σ μ_i ≤ tr(A⁻¹ Y₁₁)`). The maximum over completions of the two `T`-dependent terms is
+/// (`N = G_Fᵀ G_F`; the last step is concavity of `log`: `Σ log(1 + μ_i) ≤ e log(1 + Σ μ_i / e)`,
+/// and `Σ_{i ≤ e} μ_i ≤ Σ_{i ≤ e} λ_i(Σ_{j ∈ T} X_j) ≤ Σ_{j ∈ T} Σ_{i ≤ e} λ_i(X_j)` by Ky Fan's
+/// inequality, `X_j = A^{-1/2} Qᵀ W_j Q A^{-1/2}`: so `c_j` is taken as the sum of the `e`
+/// largest eigenvalues of `X_j`, i.e. of `(N⁻¹ G_Fᵀ G_j)ᵀ (N⁻¹ G_Fᵀ G_j)`, at most its trace). The maximum over completions of the two `T`-dependent terms is
 /// bounded by the sum of their separate maxima: the first is a placement problem in `d`
 /// dimensions with the projected Gramians `Ŵ_j`, bounded by its concavity bound ([`concavity`]
 /// at any positive definite `M̂0`, chosen by the same node relaxation); the second is
@@ -160,11 +162,12 @@ pub(super) fn project(
     let mut ranks = Vec::with_capacity(free.len());
     let mut cvals = Vec::with_capacity(free.len());
     let mut h = vec![0.0; qf];
+    let mut xh = Vec::new();
     for &j in free {
         let gj = p.factor(j);
         let qj = p.ranks[j];
         ranks.push(qj);
-        let mut cj = 0.0;
+        xh.clear();
         for t in 0..qj {
             let v = &gj[t * s..(t + 1) * s];
             for &e in &keep {
@@ -176,10 +179,14 @@ pub(super) fn project(
                 }
                 forward_solve(&l, qf, &mut h);
                 backward_solve(&l, qf, &mut h);
-                cj += crate::dense::dot(&h, &h);
+                xh.extend_from_slice(&h);
             }
         }
-        cvals.push(cj);
+        cvals.push(if excess > 0 {
+            top_eigen_sum(&xh, qf, qj, excess)
+        } else {
+            0.0
+        });
     }
     let weights: Vec<f64> = free.iter().map(|&j| p.weights[j]).collect();
     let excess_term = if excess > 0 {
@@ -197,6 +204,34 @@ pub(super) fn project(
     })
 }
 
+/// Sum of the `e` largest eigenvalues of `Xᵀ X` for `X` given as `q` columns of length `m`
+/// (closed form for `q <= 2`).
+fn top_eigen_sum(x: &[f64], m: usize, q: usize, e: usize) -> f64 {
+    let col = |a: usize| &x[a * m..(a + 1) * m];
+    let tr: f64 = (0..q).map(|a| crate::dense::dot(col(a), col(a))).sum();
+    if e >= q {
+        return tr;
+    }
+    if q == 2 {
+        let (a, c) = (
+            crate::dense::dot(col(0), col(0)),
+            crate::dense::dot(col(1), col(1)),
+        );
+        let b = crate::dense::dot(col(0), col(1));
+        let half = 0.5 * (a - c);
+        return (0.5 * (a + c) + (half * half + b * b).sqrt()).min(tr);
+    }
+    let gram = Mat::<f64>::from_fn(q, q, |a, c| crate::dense::dot(col(a), col(c)));
+    match gram.self_adjoint_eigenvalues(Side::Lower) {
+        Ok(mut lam) => {
+            lam.sort_by(|u, v| v.total_cmp(u));
+            // rounding can only lower the sum slightly: keep it at most the trace
+            (lam[..e].iter().sum::<f64>() * (1.0 + 1e-12)).min(tr)
+        }
+        Err(_) => tr,
+    }
+}
+
 /// Solves `Lᵀ y = b` in place (`L` from [`cholesky_logdet`], row-major lower triangle).
 fn backward_solve(l: &[f64], s: usize, y: &mut [f64]) {
     for i in (0..s).rev() {
@@ -208,9 +243,11 @@ fn backward_solve(l: &[f64], s: usize, y: &mut [f64]) {
     }
 }
 
-/// Largest rank excess for which the projected bound is tried (beyond it the excess term is
-/// weak and the node keeps the full concavity bound only).
-pub(super) const MAX_EXCESS: usize = 2;
+/// Default largest rank excess for which the projected bound is tried ([`super::BnbOptions`]'s
+/// `max_excess`): 0, since with an excess the separate maximum of the excess term is loose
+/// (measured on 100 candidates, s = 15, r = 8: 4.5 times fewer nodes in the same time and a
+/// wider gap than with the concavity bound alone at those nodes).
+pub(super) const MAX_EXCESS: usize = 0;
 
 /// A node bound and what it came from.
 pub(super) struct NodeBound {
@@ -231,7 +268,8 @@ impl Problem {
     /// The bound of a node (`F` = `fixed`, free candidates `free`, budget `b`, base `W_F`):
     /// the projected bound of [`Projected`] when it applies, else (and, with a rank excess, in
     /// addition, keeping the smaller) the concavity bound at the node relaxation's iterates.
-    /// `x` (over `free`) is the warm start and returns the relaxed point of the bound kept.
+    /// `x` (over `free`) is the warm start and returns the relaxed point of the bound kept;
+    /// `max_excess` is the largest rank excess for which the projected bound is tried.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn node_bound(
         &self,
@@ -243,8 +281,9 @@ impl Problem {
         x: &mut [f64],
         iters: usize,
         level: f64,
+        max_excess: usize,
     ) -> NodeBound {
-        let proj = project(self, fixed, free, b, rank_free, MAX_EXCESS);
+        let proj = project(self, fixed, free, b, rank_free, max_excess);
         let Some(pr) = proj else {
             let r = self.relax(base, fixed, free, b, x, iters, level);
             return NodeBound {

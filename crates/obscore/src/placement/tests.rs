@@ -353,6 +353,7 @@ fn check_node_bounds(p: &Problem, seed: u64, nodes: usize) -> (usize, usize, f64
                 &mut x,
                 iters,
                 f64::NEG_INFINITY,
+                2,
             );
             assert!(
                 nb.bound >= truth - 1e-8 * truth.abs().max(1.0),
@@ -482,6 +483,7 @@ fn placement_fixing_never_removes_a_good_completion() {
                         &mut x,
                         iters,
                         f64::NEG_INFINITY,
+                        2,
                     );
                     for slack in [1e-9, 0.3, 1.0] {
                         let level = truth - slack;
