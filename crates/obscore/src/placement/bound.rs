@@ -74,7 +74,8 @@ pub(super) fn concavity(at: &Linearisation<'_>, order: &mut Vec<usize>) -> (f64,
 /// bounded by the sum of their separate maxima: the first is a placement problem in `d`
 /// dimensions with the projected Gramians `Ŵ_j`, bounded by its concavity bound ([`concavity`]
 /// at any positive definite `M̂0`, chosen by the same node relaxation); the second is
-/// increasing in `c(T)`, bounded through the fractional knapsack of the `c_j`. With `e = 0`
+/// increasing in `c(T)`, bounded through the fractional knapsack of the `c_j` (or, tighter,
+/// jointly with the first through a tangent of the excess term: [`joint_excess`]). With `e = 0`
 /// (every completion exactly fills the complement: `r · rank W_i = s` with equal ranks) the
 /// excess term vanishes and the bound is at most the concavity bound of the full node:
 /// `det(W_F + M) ≥ det A · det(Uᵀ M U)` for every `M ⪰ 0` (the Schur complement of `M` is
@@ -92,6 +93,10 @@ pub(super) struct Projected {
     /// The rank excess `e` and the bound of the excess term `e log(1 + max c(T) / e)`.
     pub excess: usize,
     pub excess_term: f64,
+    /// The excess values `c_j` of the free candidates (empty when `e = 0`).
+    pub cvals: Vec<f64>,
+    /// Their budget weights.
+    pub weights: Vec<f64>,
 }
 
 /// Relative pivot tolerance of the fixed factor `G_Fᵀ G_F` in [`project`].
@@ -195,12 +200,14 @@ pub(super) fn project(
     } else {
         0.0
     };
-    let sub = Problem::from_factors(d, g, ranks, weights, p.unit_weights, b, p);
+    let sub = Problem::from_factors(d, g, ranks, weights.clone(), p.unit_weights, b, p);
     Some(Projected {
         sub,
         logdet_fixed,
         excess,
         excess_term,
+        cvals: if excess > 0 { cvals } else { Vec::new() },
+        weights,
     })
 }
 
@@ -243,11 +250,11 @@ fn backward_solve(l: &[f64], s: usize, y: &mut [f64]) {
     }
 }
 
-/// Default largest rank excess for which the projected bound is tried ([`super::BnbOptions`]'s
-/// `max_excess`): 0, since with an excess the separate maximum of the excess term is loose
-/// (measured on 100 candidates, s = 15, r = 8: 4.5 times fewer nodes in the same time and a
-/// wider gap than with the concavity bound alone at those nodes).
-pub(super) const MAX_EXCESS: usize = 0;
+/// Default largest rank excess for which the projected bound is used ([`super::BnbOptions`]'s
+/// `max_excess`). Measured on 100 candidates, s = 15, r = 8 (excess 1 at every node), 3000
+/// nodes: certified gap 1.58 nats with the projected bound (3.9 s) against 2.01 with the
+/// concavity bound of the full node (6.7 s, a noisier moment of the shared machine).
+pub(super) const MAX_EXCESS: usize = 2;
 
 /// A node bound and what it came from.
 pub(super) struct NodeBound {
@@ -265,9 +272,11 @@ pub(super) struct NodeBound {
 }
 
 impl Problem {
-    /// The bound of a node (`F` = `fixed`, free candidates `free`, budget `b`, base `W_F`):
-    /// the projected bound of [`Projected`] when it applies, else (and, with a rank excess, in
-    /// addition, keeping the smaller) the concavity bound at the node relaxation's iterates.
+    /// The bound of a node (`F` = `fixed`, free candidates `free`, budget `b`, base `W_F`),
+    /// chosen by cost: the projected bound of [`Projected`] when it applies (its relaxation
+    /// lives in `d < s` dimensions, so it is also the cheaper one; with a rank excess, the
+    /// smaller of the separate and the joint ([`joint_excess`]) treatment of the excess term),
+    /// else the concavity bound at the node relaxation's iterates.
     /// `x` (over `free`) is the warm start and returns the relaxed point of the bound kept;
     /// `max_excess` is the largest rank excess for which the projected bound is tried.
     #[allow(clippy::too_many_arguments)]
@@ -298,7 +307,6 @@ impl Problem {
         let shift = pr.logdet_fixed + pr.excess_term;
         let zeros = vec![0.0; d * d];
         let idx: Vec<usize> = (0..free.len()).collect();
-        let x0: Vec<f64> = x.to_vec();
         let r = pr.sub.relax(&zeros, &[], &idx, b, x, iters, level - shift);
         let bp = r.bound + shift;
         if r.pruned || pr.excess == 0 {
@@ -310,27 +318,53 @@ impl Problem {
                 projected: true,
             };
         }
-        let mut x2 = x0;
-        let r2 = self.relax(base, fixed, free, b, &mut x2, iters, level);
-        if r2.bound < bp {
-            x.copy_from_slice(&x2);
-            NodeBound {
-                bound: r2.bound,
-                pruned: r2.pruned,
-                lin_const: r2.lin_const,
-                lin: r2.lin,
-                projected: false,
-            }
-        } else {
-            NodeBound {
-                bound: bp,
-                pruned: false,
-                lin_const: r.lin_const + shift,
-                lin: r.lin,
-                projected: true,
+        // The joint linearisation of the excess term (see [`joint_excess`]).
+        let (mut bp, mut jconst, mut jlin) = (bp, r.lin_const + shift, r.lin.clone());
+        if r.lin.len() == free.len() && r.lin_const.is_finite() {
+            let (v, c0, lin) = joint_excess(&pr, &r.lin, self.unit_weights, b);
+            if v + pr.logdet_fixed + r.lin_const < bp {
+                bp = v + pr.logdet_fixed + r.lin_const;
+                jconst = pr.logdet_fixed + r.lin_const + c0;
+                jlin = lin;
             }
         }
+        NodeBound {
+            bound: bp,
+            pruned: bp < level,
+            lin_const: jconst,
+            lin: jlin,
+            projected: true,
+        }
     }
+}
+
+/// The excess term bounded jointly with the projected concavity bound.
+///
+/// With `h(c) = e log(1 + c / e)` (concave, increasing) and any `c0 ≥ 0`, `h(c) ≤ h(c0) +
+/// h'(c0)(c − c0)`, so for every completion `T` the projected bound's two `T`-dependent terms
+/// are at most `Σ_{j ∈ T} g_j + h(c0) − c0 h'(c0) + h'(c0) Σ_{j ∈ T} c_j`: linear in `T`, bounded
+/// by the knapsack of `g_j + h'(c0) c_j`. Valid for every `c0`; the smallest over a geometric grid
+/// of `c0` is returned as (bound without `log det A` and the projected constant, the constant
+/// `h(c0) − c0 h'(c0)` of the best, its linear values).
+fn joint_excess(pr: &Projected, g: &[f64], unit: bool, b: f64) -> (f64, f64, Vec<f64>) {
+    let e = pr.excess as f64;
+    let cmax = knapsack_lp(&pr.cvals, &pr.weights, unit, b, &mut Vec::new());
+    let mut order = Vec::new();
+    let mut best = (f64::INFINITY, 0.0, Vec::new());
+    let mut lin = vec![0.0; g.len()];
+    for t in 0..=16 {
+        let c0 = cmax * 2f64.powi(t - 12);
+        let slope = 1.0 / (1.0 + c0 / e);
+        let konst = e * (c0 / e).ln_1p() - c0 * slope;
+        for j in 0..g.len() {
+            lin[j] = g[j] + slope * pr.cvals[j];
+        }
+        let v = konst + knapsack_lp(&lin, &pr.weights, unit, b, &mut order);
+        if v < best.0 {
+            best = (v, konst, lin.clone());
+        }
+    }
+    best
 }
 
 /// Variable fixing from a node's linear bound (reduced-cost fixing).

@@ -571,6 +571,8 @@ fn placement_probe_large() {
             .branch_and_bound(BnbOptions {
                 time_limit: v[3],
                 node_iters: v[4] as usize,
+                max_excess: v.get(5).map_or(bound::MAX_EXCESS, |&m| m as usize),
+                max_nodes: v.get(6).map_or(u64::MAX, |&m| m as u64),
                 ..BnbOptions::default()
             })
             .unwrap();
