@@ -393,21 +393,30 @@ impl Ctx<'_> {
 /// Exact best-first branch and bound for (6.10), resumable in steps (so that a caller can
 /// report progress or stop between them).
 ///
-/// Bound of a node with sensors `F` fixed in, candidate set `C` and remaining budget `b`: the
-/// concavity bound of [`Problem::concavity_bound`] at `M0 = W_F + sum_{C} x_j W_j`, where `x`
-/// is the current iterate of a diagonally scaled projected Newton ascent on the node's
-/// continuous relaxation `max log det M(x)`, `0 <= x <= 1`, `sum w x <= b`, warm-started
-/// from the parent's solution. The bound is valid for every iterate (it only needs `M0`
-/// positive definite), so stopping the ascent early (after `node_iters` iterations, or as
-/// soon as the bound falls below the incumbent) costs tightness, never validity; the ascent
-/// stops early when it converges (then the bound equals the relaxation's value). Other
-/// closures: a rank count (`rank W_F + max rank of a completion < s`), a singular
-/// `W_F + W_C` (every completion is singular), and enumeration of all completions when that
-/// is cheaper than bounding. Branching: include / exclude the free sensor with the largest
-/// relaxed value. Incumbent: greedy with swaps, improved by rounding every node's relaxed
-/// solution (with a swap local search on improvement). The search itself is sequential;
-/// rayon is used inside large enumerations and gain loops with fixed-order reductions, so
-/// the result does not depend on the number of threads.
+/// Bound of a node with sensors `F` fixed in, candidate set `C` and remaining budget `b`
+/// ([`Problem::node_bound`], chosen by cost): the projected bound of
+/// [`super::bound::Projected`] when the completions have little rank to spare (rank excess at
+/// most `max_excess`), else the concavity bound of [`Problem::concavity_bound`] at
+/// `M0 = W_F + sum_{C} x_j W_j`. Either is the concavity bound at an iterate `x` of a
+/// diagonally scaled projected Newton ascent on the (projected or full) node relaxation
+/// `max log det M(x)`, `0 <= x <= 1`, `sum w x <= b`, warm-started from the parent's solution.
+/// The bound is valid for every iterate (it only needs `M0` positive definite), so stopping
+/// the ascent early (after `node_iters` iterations, or as soon as the bound falls below the
+/// incumbent) costs tightness, never validity. Then variable fixing from the bound's traces
+/// ([`super::bound::fixings`]): candidates that cannot reach the incumbent are excluded, ones
+/// every good completion needs are fixed in (and the node is bounded again). Other closures:
+/// a rank count (`rank W_F + max rank of a completion < s`), a singular `W_F + W_C` (every
+/// completion is singular), and enumeration of all completions when that is cheaper than
+/// bounding. Branching: include / exclude the free sensor with the largest relaxed value.
+/// Incumbent: greedy with swaps and iterated local search, randomised roundings of the root
+/// relaxation with swaps, and the rounding of every node's relaxed solution (with a swap local
+/// search on improvement).
+///
+/// Parallelism: up to `batch` open nodes (a constant of the options, never the thread count)
+/// are popped together and their children evaluated in parallel against the same incumbent;
+/// the results are merged in a fixed order. Rayon is also used inside large enumerations and
+/// gain loops with fixed-order reductions. So the result does not depend on the number of
+/// threads (tested).
 pub struct BranchAndBound {
     p: Problem,
     opts: BnbOptions,

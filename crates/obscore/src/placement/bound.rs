@@ -64,7 +64,7 @@ pub(super) fn concavity(at: &Linearisation<'_>, order: &mut Vec<usize>) -> (f64,
 /// ```text
 /// log det(W_F + W_T) = log det A + log det Ŵ_T + Σ_{i ≤ e} log(1 + μ_i)
 ///                    ≤ log det A + log det Ŵ_T + e · log(1 + c(T) / e),
-/// Ŵ_j = Uᵀ W_j U (d × d),   c(T) = Σ_{j ∈ T} c_j,   c_j = tr(A⁻¹ Qᵀ W_j Q) = ‖N⁻¹ G_Fᵀ G_j‖²_F
+/// Ŵ_j = Uᵀ W_j U (d × d),   c(T) = Σ_{j ∈ T} c_j,   c_j ≤ tr(A⁻¹ Qᵀ W_j Q) = ‖N⁻¹ G_Fᵀ G_j‖²_F
 /// ```
 ///
 /// (`N = G_Fᵀ G_F`; the last step is concavity of `log`: `Σ log(1 + μ_i) ≤ e log(1 + Σ μ_i / e)`,

@@ -25,9 +25,12 @@
 //!   Gramians are the norm in sparse networks).
 //! - [`Problem::exhaustive`]: every maximal subset, batched over rayon, deterministic.
 //! - [`BranchAndBound`]: exact best-first branch and bound. The bound of a node is the
-//!   concavity bound explained at [`Problem::concavity_bound`]; it is valid for every positive
-//!   definite linearisation point, and the node relaxation is solved only approximately (by a
-//!   diagonally scaled projected Newton ascent) to find a good one.
+//!   projected (Schur complement) bound of `bound.rs` when its completions have little rank to
+//!   spare, else the concavity bound explained at [`Problem::concavity_bound`]; both are valid
+//!   for every positive definite linearisation point, and the node relaxation is solved only
+//!   approximately (by a diagonally scaled projected Newton ascent) to find a good one.
+//!   Variable fixing from the bounds' traces, batches of nodes evaluated in parallel
+//!   (deterministic).
 //!
 //! The outer approximation (Algorithm 2) and the cvxpy relaxation live in Python
 //! (`obsrs.network.placement`); they use [`Problem::cost_gradient`] and
@@ -36,8 +39,9 @@
 //! Layout: this file holds the problem (validation, Jacobi scaling, cost (6.10), gradient (6.11),
 //! concavity bound); `greedy.rs` the greedy, the swap local search and the iterated local
 //! search; `exhaustive.rs` the enumeration; `relax.rs` the node relaxation (projected Newton
-//! ascent) and the fractional knapsack; `bound.rs` the bounds a linearisation point gives (the
-//! one place a stronger bound is added); `bnb.rs` the branch and bound. The dense kernels
+//! ascent) and the fractional knapsack; `bound.rs` the bounds a linearisation point gives
+//! (concavity, projected with its rank-excess term, variable fixing: the one place a stronger
+//! bound is added); `bnb.rs` the branch and bound. The dense kernels
 //! (Cholesky, triangular solves, whitened Gram matrices) are in [`crate::dense`].
 
 mod bnb;
