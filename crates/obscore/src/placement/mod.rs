@@ -25,9 +25,12 @@
 //!   Gramians are the norm in sparse networks).
 //! - [`Problem::exhaustive`]: every maximal subset, batched over rayon, deterministic.
 //! - [`BranchAndBound`]: exact best-first branch and bound. The bound of a node is the
-//!   concavity bound explained at [`Problem::concavity_bound`]; it is valid for every positive
-//!   definite linearisation point, and the node relaxation is solved only approximately (by a
-//!   diagonally scaled projected Newton ascent) to find a good one.
+//!   projected (Schur complement) bound of `bound.rs` when its completions have little rank to
+//!   spare, else the concavity bound explained at [`Problem::concavity_bound`]; both are valid
+//!   for every positive definite linearisation point, and the node relaxation is solved only
+//!   approximately (by a diagonally scaled projected Newton ascent) to find a good one.
+//!   Variable fixing from the bounds' traces, batches of nodes evaluated in parallel
+//!   (deterministic).
 //!
 //! The outer approximation (Algorithm 2) and the cvxpy relaxation live in Python
 //! (`obsrs.network.placement`); they use [`Problem::cost_gradient`] and
@@ -36,8 +39,9 @@
 //! Layout: this file holds the problem (validation, Jacobi scaling, cost (6.10), gradient (6.11),
 //! concavity bound); `greedy.rs` the greedy, the swap local search and the iterated local
 //! search; `exhaustive.rs` the enumeration; `relax.rs` the node relaxation (projected Newton
-//! ascent) and the fractional knapsack; `bound.rs` the bounds a linearisation point gives (the
-//! one place a stronger bound is added); `bnb.rs` the branch and bound. The dense kernels
+//! ascent) and the fractional knapsack; `bound.rs` the bounds a linearisation point gives
+//! (concavity, projected with its rank-excess term, variable fixing: the one place a stronger
+//! bound is added); `bnb.rs` the branch and bound. The dense kernels
 //! (Cholesky, triangular solves, whitened Gram matrices) are in [`crate::dense`].
 
 mod bnb;
@@ -48,7 +52,7 @@ mod relax;
 #[cfg(test)]
 mod tests;
 
-pub use bnb::{BnbOptions, BnbState, BranchAndBound, OpenNode};
+pub use bnb::{BnbOptions, BnbState, BranchAndBound, OpenNode, BATCH};
 pub use exhaustive::binomial;
 
 use faer::{Mat, Side};
@@ -364,6 +368,56 @@ impl Problem {
             singular_tol,
             ridge,
         })
+    }
+
+    /// A problem made of given factors (`ranks[i]` columns of length `s` each, concatenated),
+    /// unscaled (`log_scale = 0`), with the tolerances of `like`: the projected sub-problems
+    /// of the branch and bound's bound ([`bound::Projected`]).
+    pub(super) fn from_factors(
+        s: usize,
+        g: Vec<f64>,
+        ranks: Vec<usize>,
+        weights: Vec<f64>,
+        unit_weights: bool,
+        budget: f64,
+        like: &Problem,
+    ) -> Problem {
+        let k = ranks.len();
+        let ss = s * s;
+        let mut goff = Vec::with_capacity(k);
+        let mut off = 0;
+        for &q in &ranks {
+            goff.push(off);
+            off += q * s;
+        }
+        let mut w = vec![0.0; k * ss];
+        for i in 0..k {
+            let q = ranks[i];
+            let gi = &g[goff[i]..goff[i] + q * s];
+            let wi = &mut w[i * ss..(i + 1) * ss];
+            for r in 0..s {
+                for c in 0..=r {
+                    let v: f64 = (0..q).map(|t| gi[t * s + r] * gi[t * s + c]).sum();
+                    wi[r * s + c] = v;
+                    wi[c * s + r] = v;
+                }
+            }
+        }
+        Problem {
+            k,
+            s,
+            w,
+            g,
+            goff,
+            ranks,
+            weights,
+            unit_weights,
+            budget,
+            log_scale: 0.0,
+            scale: vec![1.0; s],
+            singular_tol: like.singular_tol,
+            ridge: like.ridge,
+        }
     }
 
     pub fn k(&self) -> usize {

@@ -2,6 +2,8 @@
 
 use std::time::Instant;
 
+use super::bound;
+use super::relax;
 use super::*;
 use crate::dense::cholesky_logdet;
 
@@ -264,5 +266,364 @@ fn placement_probe() {
              {:?} nodes {} in {tb:.2}s",
             ex.cost, gr.cost, bb.cost, bb.lower_bound, bb.status, bb.nodes
         );
+    }
+}
+
+/// Stack of Gramians of mixed ranks: candidate i has rank `qs[i % qs.len()]`.
+fn mixed_gramians(k: usize, s: usize, qs: &[usize], seed: u64) -> Vec<f64> {
+    let mut out = vec![0.0; k * s * s];
+    for (t, &q) in qs.iter().enumerate() {
+        let one = random_gramians(k, s, q, seed + 31 * t as u64);
+        for i in (t..k).step_by(qs.len()) {
+            out[i * s * s..(i + 1) * s * s].copy_from_slice(&one[i * s * s..(i + 1) * s * s]);
+        }
+    }
+    out
+}
+
+/// Best scaled `log det(W_F + W_T)` over every completion `T` of the free candidates within the
+/// budget `b` (brute force, a fresh Cholesky each).
+fn brute_completion(p: &Problem, fixed: &[usize], free: &[usize], b: f64) -> f64 {
+    let mut best = f64::NEG_INFINITY;
+    let mut buf = Vec::new();
+    for mask in 0u64..(1 << free.len()) {
+        let t: Vec<usize> = (0..free.len()).filter(|&j| mask >> j & 1 == 1).collect();
+        let w: f64 = t.iter().map(|&j| p.weights()[free[j]]).sum();
+        if w > b + 1e-12 {
+            continue;
+        }
+        let mut set = fixed.to_vec();
+        set.extend(t.iter().map(|&j| free[j]));
+        best = best.max(p.logdet_set(&set, 0.0, p.singular_tol, &mut buf));
+    }
+    best
+}
+
+/// Random nodes (fixed in, excluded, the rest free) of a problem: their bounds against the
+/// brute-force best completion. Returns (nodes checked, nodes where the projected bound was
+/// the one returned, sum of (natural - returned) over the projected ones).
+fn check_node_bounds(p: &Problem, seed: u64, nodes: usize) -> (usize, usize, f64) {
+    let k = p.k();
+    let s = p.s();
+    let mut rng = Rng(seed.wrapping_mul(0x2545_f491) | 1);
+    let (mut checked, mut projected, mut gain) = (0, 0, 0.0);
+    for _ in 0..nodes {
+        let mut fixed = Vec::new();
+        let mut free = Vec::new();
+        let mut used = 0.0;
+        let nfix = (rng.uniform() * 3.0) as usize;
+        let mut perm: Vec<usize> = (0..k).collect();
+        for i in 0..k {
+            let j = i + ((rng.uniform() * (k - i) as f64) as usize).min(k - i - 1);
+            perm.swap(i, j);
+        }
+        for &i in &perm {
+            if fixed.len() < nfix && used + p.weights()[i] <= p.budget() - 0.5 {
+                fixed.push(i);
+                used += p.weights()[i];
+            } else if rng.uniform() < 0.85 {
+                free.push(i);
+            }
+        }
+        fixed.sort_unstable();
+        free.sort_unstable();
+        let b = p.budget() - used;
+        free.retain(|&i| p.weights()[i] <= b + 1e-12);
+        if free.is_empty() {
+            continue;
+        }
+        let truth = brute_completion(p, &fixed, &free, b);
+        let mut base = vec![0.0; s * s];
+        for &i in &fixed {
+            for (x, w) in base.iter_mut().zip(p.wmat(i)) {
+                *x += w;
+            }
+        }
+        let rk: Vec<f64> = free.iter().map(|&i| p.ranks()[i] as f64).collect();
+        let wf: Vec<f64> = free.iter().map(|&i| p.weights()[i]).collect();
+        let rank_free = relax::knapsack_lp(&rk, &wf, p.unit_weights, b, &mut Vec::new());
+        for iters in [1, 5, 60] {
+            let mut x = vec![0.0; free.len()];
+            let nb = p.node_bound(
+                &base,
+                &fixed,
+                &free,
+                b,
+                rank_free,
+                &mut x,
+                iters,
+                f64::NEG_INFINITY,
+                2,
+            );
+            assert!(
+                nb.bound >= truth - 1e-8 * truth.abs().max(1.0),
+                "node bound {} below the best completion {truth} (fixed {fixed:?}, free \
+                 {free:?}, b {b}, iters {iters}, projected {})",
+                nb.bound,
+                nb.projected
+            );
+            let mut x = vec![0.0; free.len()];
+            let nat = p.relax(&base, &fixed, &free, b, &mut x, iters, f64::NEG_INFINITY);
+            assert!(nat.bound >= truth - 1e-8 * truth.abs().max(1.0));
+            if iters == 60 && nb.projected && truth.is_finite() {
+                projected += 1;
+                gain += nat.bound - nb.bound;
+            }
+        }
+        checked += 1;
+    }
+    (checked, projected, gain)
+}
+
+#[test]
+fn placement_node_bounds_hold_on_every_subtree() {
+    // (k, s, ranks, r, weights): r * rank = s (no rank excess), excess 1 and 2, mixed ranks,
+    // rank-1 Gramians and weighted budgets.
+    type Case = (usize, usize, &'static [usize], f64, bool);
+    let cases: [Case; 7] = [
+        (10, 6, &[2], 3.0, false),
+        (10, 5, &[2], 3.0, false),
+        (11, 6, &[2], 4.0, false),
+        (10, 6, &[1, 2, 3], 3.0, false),
+        (10, 4, &[1], 4.0, false),
+        (10, 6, &[2], 3.5, true),
+        (9, 7, &[3, 2], 3.0, false),
+    ];
+    let mut total_proj = 0;
+    for (c, &(k, s, qs, r, weighted)) in cases.iter().enumerate() {
+        for seed in 0..3u64 {
+            let g = mixed_gramians(k, s, qs, 500 + 10 * c as u64 + seed);
+            let wts: Vec<f64> = (0..k).map(|i| 0.5 + (i % 4) as f64 * 0.5).collect();
+            let w = weighted.then_some(&wts[..]);
+            let p = Problem::new(&g, k, s, w, r, SINGULAR_TOL, RIDGE).unwrap();
+            let (checked, projected, gain) = check_node_bounds(&p, seed + 3 * c as u64, 25);
+            assert!(checked > 10);
+            total_proj += projected;
+            if qs == [2] && !weighted && (r as usize) * 2 == s {
+                // no rank excess: the projected bound is used and tighter
+                assert!(projected > 0 && gain > 0.0, "case {c}: {projected} {gain}");
+            }
+        }
+    }
+    assert!(total_proj > 30);
+}
+
+/// All completions (positions into `free`) within the budget with their scaled `log det`.
+fn all_completions(p: &Problem, fixed: &[usize], free: &[usize], b: f64) -> Vec<(Vec<usize>, f64)> {
+    let mut out = Vec::new();
+    let mut buf = Vec::new();
+    for mask in 0u64..(1 << free.len()) {
+        let t: Vec<usize> = (0..free.len()).filter(|&j| mask >> j & 1 == 1).collect();
+        if t.iter().map(|&j| p.weights()[free[j]]).sum::<f64>() > b + 1e-12 {
+            continue;
+        }
+        let mut set = fixed.to_vec();
+        set.extend(t.iter().map(|&j| free[j]));
+        let v = p.logdet_set(&set, 0.0, p.singular_tol, &mut buf);
+        out.push((t, v));
+    }
+    out
+}
+
+#[test]
+fn placement_fixing_never_removes_a_good_completion() {
+    let cases: [(usize, usize, &[usize], f64, bool); 4] = [
+        (11, 6, &[2], 3.0, false),
+        (11, 5, &[2], 3.0, false),
+        (10, 6, &[1, 2], 4.0, false),
+        (10, 6, &[2], 3.5, true),
+    ];
+    let (mut fixed0, mut fixed1) = (0, 0);
+    for (c, &(k, s, qs, r, weighted)) in cases.iter().enumerate() {
+        for seed in 0..4u64 {
+            let g = mixed_gramians(k, s, qs, 900 + 10 * c as u64 + seed);
+            let wts: Vec<f64> = (0..k).map(|i| 0.5 + (i % 4) as f64 * 0.5).collect();
+            let p = Problem::new(
+                &g,
+                k,
+                s,
+                weighted.then_some(&wts[..]),
+                r,
+                SINGULAR_TOL,
+                RIDGE,
+            )
+            .unwrap();
+            let mut rng = Rng(seed * 77 + c as u64 + 1);
+            for _ in 0..12 {
+                let nfix = (rng.uniform() * 2.0) as usize;
+                let fixed: Vec<usize> = (0..nfix).map(|t| (t * 5 + seed as usize) % k).collect();
+                let used: f64 = fixed.iter().map(|&i| p.weights()[i]).sum();
+                let b = p.budget() - used;
+                let free: Vec<usize> = (0..k)
+                    .filter(|i| !fixed.contains(i) && p.weights()[*i] <= b + 1e-12)
+                    .filter(|_| rng.uniform() < 0.9)
+                    .collect();
+                let comps = all_completions(&p, &fixed, &free, b);
+                let truth = comps.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+                if !truth.is_finite() {
+                    continue;
+                }
+                let mut base = vec![0.0; s * s];
+                for &i in &fixed {
+                    for (x, w) in base.iter_mut().zip(p.wmat(i)) {
+                        *x += w;
+                    }
+                }
+                let rk: Vec<f64> = free.iter().map(|&i| p.ranks()[i] as f64).collect();
+                let wf: Vec<f64> = free.iter().map(|&i| p.weights()[i]).collect();
+                let rank_free = relax::knapsack_lp(&rk, &wf, p.unit_weights, b, &mut Vec::new());
+                for iters in [3, 60] {
+                    let mut x = vec![0.0; free.len()];
+                    let nb = p.node_bound(
+                        &base,
+                        &fixed,
+                        &free,
+                        b,
+                        rank_free,
+                        &mut x,
+                        iters,
+                        f64::NEG_INFINITY,
+                        2,
+                    );
+                    for slack in [1e-9, 0.3, 1.0] {
+                        let level = truth - slack;
+                        let (out, inn) =
+                            bound::fixings(nb.lin_const, &nb.lin, &wf, p.unit_weights, b, level);
+                        fixed0 += out.len();
+                        fixed1 += inn.len();
+                        for (t, v) in &comps {
+                            if *v >= level {
+                                assert!(out.iter().all(|j| !t.contains(j)), "excluded a good one");
+                                assert!(inn.iter().all(|j| t.contains(j)), "forced a bad one");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // the test must exercise both rules
+    assert!(
+        fixed0 > 50 && fixed1 > 5,
+        "fixed to 0: {fixed0}, to 1: {fixed1}"
+    );
+}
+
+#[test]
+fn placement_branch_and_bound_equals_exhaustive_with_rank_excess_and_weights() {
+    let cases: [(usize, usize, &[usize], f64, bool); 5] = [
+        (16, 6, &[2], 3.0, false),
+        (16, 5, &[2], 3.0, false),
+        (14, 7, &[2], 4.0, false),
+        (14, 6, &[1, 2, 3], 3.0, false),
+        (13, 6, &[2], 3.5, true),
+    ];
+    for (c, &(k, s, qs, r, weighted)) in cases.iter().enumerate() {
+        for seed in 0..3u64 {
+            let g = mixed_gramians(k, s, qs, 1300 + 10 * c as u64 + seed);
+            let wts: Vec<f64> = (0..k).map(|i| 0.5 + (i % 4) as f64 * 0.5).collect();
+            let p = Problem::new(
+                &g,
+                k,
+                s,
+                weighted.then_some(&wts[..]),
+                r,
+                SINGULAR_TOL,
+                RIDGE,
+            )
+            .unwrap();
+            let ex = p.exhaustive(10_000_000).unwrap();
+            let opts = BnbOptions {
+                enum_factor: 0.0,
+                ils_rounds: 0,
+                ..BnbOptions::default()
+            };
+            let bb = p.branch_and_bound(opts).unwrap();
+            assert_eq!(bb.status, ex.status, "case {c} seed {seed}");
+            assert!(
+                (bb.cost - ex.cost).abs() < 1e-8,
+                "{} vs {}",
+                bb.cost,
+                ex.cost
+            );
+            assert!(bb.lower_bound <= ex.cost + 1e-9);
+        }
+    }
+}
+
+/// Probe of a larger search: `PROBE="k s r seconds node_iters" cargo test --release -p obscore
+/// placement_probe_large -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn placement_probe_large() {
+    let spec = std::env::var("PROBE").unwrap_or_else(|_| "200 20 10 20 40".into());
+    let v: Vec<f64> = spec
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let (k, s, r) = (v[0] as usize, v[1] as usize, v[2]);
+    for seed in 0..1 {
+        let g = random_gramians(k, s, 2, 5000 + seed);
+        let p = problem(&g, k, s, r);
+        let t = Instant::now();
+        let gr = p.greedy(true);
+        let bb = p
+            .branch_and_bound(BnbOptions {
+                time_limit: v[3],
+                node_iters: v[4] as usize,
+                max_excess: v.get(5).map_or(bound::MAX_EXCESS, |&m| m as usize),
+                max_nodes: v.get(6).map_or(u64::MAX, |&m| m as u64),
+                ..BnbOptions::default()
+            })
+            .unwrap();
+        println!(
+            "seed {seed}: greedy {:.4} bnb {:.4} lb {:.4} gap {:.4} {:?} nodes {} in {:.1}s; first \
+             incumbent {:?}",
+            gr.cost,
+            bb.cost,
+            bb.lower_bound,
+            bb.cost - bb.lower_bound,
+            bb.status,
+            bb.nodes,
+            t.elapsed().as_secs_f64(),
+            bb.history.first()
+        );
+    }
+}
+
+#[test]
+fn placement_branch_and_bound_is_independent_of_the_thread_count() {
+    // Large enough for batches of parallel node evaluations and parallel loops inside them.
+    let (k, s, r) = (60, 10, 5);
+    let g = random_gramians(k, s, 2, 4242);
+    let p = problem(&g, k, s, r as f64);
+    let opts = BnbOptions {
+        max_nodes: 400,
+        ..BnbOptions::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut bb = BranchAndBound::new(p.clone(), opts.clone()).unwrap();
+            while !bb.step(f64::INFINITY) {}
+            (bb.result(), bb.state().open)
+        })
+    };
+    let (one, open1) = run(1);
+    assert!(
+        one.nodes >= 100,
+        "the search must branch: {} nodes",
+        one.nodes
+    );
+    for threads in [2, 3] {
+        let (other, open) = run(threads);
+        assert_eq!(other.sensors, one.sensors);
+        assert_eq!(other.cost.to_bits(), one.cost.to_bits());
+        assert_eq!(other.lower_bound.to_bits(), one.lower_bound.to_bits());
+        assert_eq!((other.nodes, other.status), (one.nodes, one.status));
+        assert_eq!(open, open1);
     }
 }
