@@ -302,12 +302,19 @@ def run_hnm(n, quick, emgr_path):
             ),
             c["repeats"],
         )
-    t_np, W_np = best_of(lambda: numpy_rk4_gramian(*tape["numpy"], tape["x0"], 1e-2, t, dirs), 3)
+    # NumPy with A sparse (scipy.sparse, the tape case's) and dense (the native case's): the
+    # baseline is the faster of the two (dense wins at small n, sparse at large n)
+    t_sp, W_np = best_of(lambda: numpy_rk4_gramian(*tape["numpy"], tape["x0"], 1e-2, t, dirs), 3)
+    t_de, _ = best_of(lambda: numpy_rk4_gramian(*nat["numpy"], nat["x0"], 1e-2, t, dirs), 3)
+    t_np = min(t_sp, t_de)
     err = rel_err(np.asarray(W), W_np)
     one = threads_time(n, False, 1)
     two = threads_time(n, False, 2)
     print(f"\nhnm (emgr), n={n}: {2 * n} lanes, {t.size} grid points, RK4; load {os.getloadavg()}")
-    print(f"  NumPy all lanes       {t_np * 1e3:9.2f} ms")
+    print(
+        f"  NumPy all lanes       {t_np * 1e3:9.2f} ms   (A sparse {t_sp * 1e3:.2f} ms, "
+        f"dense {t_de * 1e3:.2f} ms: the faster is the baseline)"
+    )
     print(
         f"  obsrs System (tape)   {times['tape'] * 1e3:9.2f} ms   "
         f"NumPy/tape {t_np / times['tape']:6.2f}x"
