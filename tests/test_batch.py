@@ -165,6 +165,28 @@ def test_integration_error_from_a_task_reaches_the_caller(monkeypatch):
         obsrs.empirical_observability_gramian(s, [[0.1], [2.0], [0.2]], 2.0, 0.01, executor=ex)
 
 
+@pytest.mark.parametrize("what", ["gramian", "simulate"])
+def test_integration_error_from_a_chunk_names_the_lane_of_the_whole_batch(monkeypatch, what):
+    # one member per chunk; member 3 (x0 = 3) escapes first: its lane is the serial call's
+    monkeypatch.setattr(obsrs.batch, "CHUNK_SECONDS", 1e-9)
+    s = obsrs.System("x", ["x**2"], ["x"])
+    x0 = [[0.1], [0.2], [0.3], [3.0], [0.4]]
+
+    def run(**kw):
+        if what == "gramian":
+            return obsrs.empirical_observability_gramian(s, x0, 1.0, 0.01, **kw)
+        return obsrs.simulate(s, x0, 1.0, 0.01, **kw)
+
+    with pytest.raises(obsrs.IntegrationError) as serial:
+        run()
+    with ThreadPoolExecutor(2) as ex, pytest.raises(obsrs.IntegrationError) as chunked:
+        run(executor=ex)
+    assert serial.value.lane == (6 if what == "gramian" else 3)
+    assert chunked.value.lane == serial.value.lane
+    assert chunked.value.time == serial.value.time
+    assert str(chunked.value) == str(serial.value)
+
+
 def test_codistribution_along_a_batch_is_the_single_calls(pendulum):
     from obsrs.lie import codistribution_along
 

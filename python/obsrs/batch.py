@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from obsrs.errors import IntegrationError
+
 __all__ = [
     "CHUNK_SECONDS",
     "LANE_STEP_SECONDS",
@@ -217,7 +219,12 @@ def chunks_for(members: int, lane_steps_per_member: float) -> int:
     return max(1, min(members, int(total // CHUNK_SECONDS)))
 
 
-def map_chunks(executor: Any, fn: Callable[..., Any], pieces: list[tuple[Any, ...]]) -> list[Any]:
+def map_chunks(
+    executor: Any,
+    fn: Callable[..., Any],
+    pieces: list[tuple[Any, ...]],
+    lane_offsets: list[int] | None = None,
+) -> list[Any]:
     """Run ``fn(*args)`` for every tuple of ``pieces`` on ``executor``, results in order.
 
     Parameters
@@ -230,6 +237,10 @@ def map_chunks(executor: Any, fn: Callable[..., Any], pieces: list[tuple[Any, ..
         A picklable function (module level).
     pieces : list of tuple
         The arguments of each task.
+    lane_offsets : list of int, optional
+        The first lane of each piece in the whole batch: an :class:`obsrs.IntegrationError`
+        from piece i then names its lane in the whole batch (its lane + ``lane_offsets[i]``),
+        as the single call would.
 
     Returns
     -------
@@ -265,8 +276,22 @@ def map_chunks(executor: Any, fn: Callable[..., Any], pieces: list[tuple[Any, ..
             "worker inherits the Rust thread pool without its threads and would hang"
         )
     futures = [submit(fn, *args) for args in pieces]
+    out: list[Any] = []
     try:
-        return [f.result() for f in futures]
+        for f in futures:
+            out.append(f.result())
+        return out
+    except IntegrationError as e:
+        i = len(out)  # the piece that raised
+        for f in futures:
+            cancel = getattr(f, "cancel", None)
+            if callable(cancel):
+                cancel()
+        if lane_offsets is None or e.lane is None or not lane_offsets[i]:
+            raise
+        lane = e.lane + lane_offsets[i]
+        msg = e.message.replace(f"in lane {e.lane} ", f"in lane {lane} ", 1)
+        raise IntegrationError(msg, e.time, lane, e.state) from e
     except BaseException:
         for f in futures:
             cancel = getattr(f, "cancel", None)

@@ -517,11 +517,10 @@ def run_batch(
     else:
         steps = max(len(spec.t) - 1, 1)
         work = per_member * system.n_states * steps
-        pieces = [
-            (entry, system, x[sl], None if p is None else p[sl], args, spec)
-            for sl in chunk_slices(members, chunks_for(members, work))
-        ]
-        outs = map_chunks(executor, _batch_chunk, pieces)
+        slices = chunk_slices(members, chunks_for(members, work))
+        pieces = [(entry, system, x[sl], None if p is None else p[sl], args, spec) for sl in slices]
+        offsets = [sl.start * per_member for sl in slices]
+        outs = map_chunks(executor, _batch_chunk, pieces, offsets)
     out = _concat(outs)
     nt = len(out["t"])
     s = out["total"].shape[-1]

@@ -532,11 +532,12 @@ def simulate(
                 "over the batch, so chunks would not step alike"
             )
         work = system.n_states * max(len(spec.t) - 1, 1) * integrator["substeps"]
+        slices = chunk_slices(x.shape[0], chunks_for(x.shape[0], work))
         pieces = [
             (system, x[sl], spec, bool(store_states), None if pm is None else pm[sl])
-            for sl in chunk_slices(x.shape[0], chunks_for(x.shape[0], work))
+            for sl in slices
         ]
-        outs = map_chunks(executor, _simulate_chunk, pieces)
+        outs = map_chunks(executor, _simulate_chunk, pieces, [sl.start for sl in slices])
         out = {"t": outs[0]["t"]}
         for key in ("x", "y"):
             if key in outs[0]:
