@@ -22,6 +22,7 @@ import itertools
 import math
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -112,6 +113,10 @@ def gap_at(history, t: float) -> float:
     return upper - lower if math.isfinite(upper) and math.isfinite(lower) else math.inf
 
 
+#: Folder for the gap-over-time figures (``--figures``), or None.
+FIGURES = None
+
+
 def gap_over_time(family, seed, runs, budget):
     cps = [c for c in CHECKPOINTS if c <= budget] + ([budget] if budget not in CHECKPOINTS else [])
     print(f"{family} seed {seed} certified gap over time (nats):")
@@ -119,6 +124,16 @@ def gap_over_time(family, seed, runs, budget):
     for name, p in runs:
         gaps = [gap_at(p.history, c) if c < budget else p.gap for c in cps]
         print("  " + f"{name:<18}" + "".join(f"{g:>9.3f}" for g in gaps))
+    if FIGURES is not None:
+        from obsrs.plotting import plot_placement_history, pyplot, save_figure
+
+        fig, ax = pyplot().subplots(figsize=(6, 4))
+        plot_placement_history(
+            ax, dict(runs), title=f"family {family}, seed {seed}: certified gap over time"
+        )
+        path = save_figure(fig, Path(FIGURES) / f"placement_gap_{family}_{seed}.png")
+        pyplot().close(fig)
+        print(f"  figure: {path}")
 
 
 def uptime() -> str:
@@ -137,7 +152,10 @@ def main() -> None:
     ap.add_argument("--skip-oa", action="store_true")
     ap.add_argument("--skip-numpy", action="store_true")
     ap.add_argument("--families", default="ABI", help="which families to run (A, B, I)")
+    ap.add_argument("--figures", default=None, help="folder for the gap-over-time figures")
     args = ap.parse_args()
+    global FIGURES
+    FIGURES = args.figures
     print(f"start: {uptime()} on {os.cpu_count()} cores")
     if "A" in args.families:
         family_a(args)

@@ -69,3 +69,24 @@ def test_history_and_progress_lines(capsys):
     assert all(a <= b + 1e-12 for a, b in itertools.pairwise(lower))
     assert all(a >= b - 1e-12 for a, b in itertools.pairwise(upper))
     assert upper[-1] == p.cost
+
+
+def test_history_plot_draws_the_certified_gap():
+    from obsrs.plotting import plot_placement_history, pyplot
+
+    w = gramians(30, 8, 2, 1)
+    p = place_sensors(w, 4)
+    fig, (a, b) = pyplot().subplots(1, 2)
+    plot_placement_history(a, {"B&B": p})
+    (line,) = a.get_lines()
+    h = np.array(p.history)
+    ok = np.isfinite(h[:, 1]) & np.isfinite(h[:, 2])
+    np.testing.assert_array_equal(line.get_xdata(), h[ok, 3])
+    np.testing.assert_allclose(line.get_ydata(), np.maximum(h[ok, 2] - h[ok, 1], 1e-12))
+    plot_placement_history(b, {"B&B": p}, gap=False)
+    upper, lower = b.get_lines()
+    np.testing.assert_array_equal(upper.get_ydata(), h[ok, 2])
+    np.testing.assert_array_equal(lower.get_ydata(), h[ok, 1])
+    pyplot().close(fig)
+    with pytest.raises(ValueError, match="no history"):
+        plot_placement_history(a, {"empty": object()})

@@ -28,7 +28,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["draw_network", "plot_estimate", "plot_over_time", "pyplot", "save_figure"]
+__all__ = [
+    "draw_network",
+    "plot_estimate",
+    "plot_over_time",
+    "plot_placement_history",
+    "pyplot",
+    "save_figure",
+]
 
 #: The resolution of the written figures.
 DPI = 120
@@ -146,6 +153,75 @@ def plot_over_time(
         style = styles[k] if styles is not None else "-"
         draw(tt, np.asarray(values, dtype=float), style, label=label)
     ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.legend()
+    return ax
+
+
+def plot_placement_history(
+    ax: Any,
+    placements: Mapping[str, Any],
+    *,
+    gap: bool = True,
+    title: str = "",
+) -> Any:
+    """Draw the convergence of certified placement searches against time on ``ax``.
+
+    Each :class:`obsrs.network.Placement` keeps ``history`` rows (iteration, lower bound,
+    incumbent cost, seconds); this draws the certified gap (incumbent − bound, in nats, on a
+    log axis) or, with ``gap=False``, the bound and the incumbent of each search.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    placements : mapping of str to Placement
+        ``{legend label: result}``; results without a finite bound in their history are drawn
+        from their first finite row.
+    gap : bool, optional
+        Draw the gap (default) rather than bound and incumbent.
+    title : str, optional
+        The panel title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``.
+
+    Raises
+    ------
+    ValueError
+        A result without a ``history``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from obsrs.network import place_sensors
+    >>> from obsrs.plotting import plot_placement_history, pyplot
+    >>> rng = np.random.default_rng(0)
+    >>> G = [(lambda a: a @ a.T)(rng.standard_normal((3, 1))) for _ in range(8)]
+    >>> p = place_sensors(np.array(G), 4, method="branch-and-bound")
+    >>> fig, ax = pyplot().subplots()
+    >>> ax = plot_placement_history(ax, {"B&B": p})
+    >>> [line.get_label() for line in ax.get_lines()]
+    ['B&B']
+    >>> pyplot().close(fig)
+    """
+    for k, (label, res) in enumerate(placements.items()):
+        rows = getattr(res, "history", None)
+        if not rows:
+            raise ValueError(f"placements[{label!r}] has no history to draw")
+        h = np.array(rows, dtype=float)
+        sec, lower, upper = h[:, 3], h[:, 1], h[:, 2]
+        ok = np.isfinite(lower) & np.isfinite(upper)
+        color = f"C{k}"
+        if gap:
+            g = np.maximum(upper[ok] - lower[ok], 1e-12)
+            ax.semilogy(sec[ok], g, "-", color=color, label=label, drawstyle="steps-post")
+        else:
+            ax.plot(sec[ok], upper[ok], "-", color=color, label=label, drawstyle="steps-post")
+            ax.plot(sec[ok], lower[ok], "--", color=color, drawstyle="steps-post")
+    ylabel = "certified gap (nats)" if gap else "cost (6.10): incumbent —, bound --"
+    ax.set(xlabel="seconds", ylabel=ylabel, title=title)
     ax.legend()
     return ax
 
