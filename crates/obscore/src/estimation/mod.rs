@@ -504,6 +504,12 @@ impl UpdateScratch {
             c: vec![0.0; n * n],
         }
     }
+
+    /// The state of [`UpdateScratch::new`] again (the factors' unused triangles zero).
+    fn reset(&mut self) {
+        self.l.fill(0.0);
+        self.c.fill(0.0);
+    }
 }
 
 /// The Kalman update of one run. `x` (n), `p` (n × n) the prediction, `z` (p) the predicted

@@ -226,14 +226,18 @@ impl<'m> Ukf<'m> {
             .zip(self.st.x.par_chunks(n).zip(self.st.p.par_chunks(n * n)))
             .enumerate()
             .with_min_len(8)
-            .map(|(r, (out, (x, p)))| {
-                let mut l = vec![0.0; n * n];
-                if points.draw(x, p, &mut l, out) {
-                    Ok(())
-                } else {
-                    Err(not_pd("UKF", r, t))
-                }
-            })
+            .map_init(
+                || vec![0.0; n * n],
+                |l, (r, (out, (x, p)))| {
+                    // the Cholesky factor's scratch, reused by the runs of one task
+                    l.fill(0.0);
+                    if points.draw(x, p, l, out) {
+                        Ok(())
+                    } else {
+                        Err(not_pd("UKF", r, t))
+                    }
+                },
+            )
             .collect();
         first_error(results)
     }
@@ -307,19 +311,21 @@ impl Filter for Ukf<'_> {
                 .zip(y.par_chunks(p))
                 .enumerate()
                 .with_min_len(8)
-                .map(|(run, (((((x, pc), nu), s), (sig, zr)), yr))| {
-                    let mut zhat = vec![0.0; p];
-                    points.mean(zr, p, &mut zhat);
-                    points.cross(zr, &zhat, zr, &zhat, s);
-                    for (a, b) in s.iter_mut().zip(r) {
-                        *a += b;
-                    }
-                    let mut pxz = vec![0.0; n * p];
-                    points.cross(sig, x, zr, &zhat, &mut pxz);
-                    let mut w = UpdateScratch::new(n, p);
-                    kalman_update(x, pc, &zhat, s, &pxz, yr, nu, &mut w)
-                        .map_err(|e| update_error(e, "UKF", run, t))
-                })
+                // scratch reused by the runs of one task (every buffer is overwritten or reset)
+                .map_init(
+                    || (vec![0.0; p], vec![0.0; n * p], UpdateScratch::new(n, p)),
+                    |(zhat, pxz, w), (run, (((((x, pc), nu), s), (sig, zr)), yr))| {
+                        points.mean(zr, p, zhat);
+                        points.cross(zr, zhat, zr, zhat, s);
+                        for (a, b) in s.iter_mut().zip(r) {
+                            *a += b;
+                        }
+                        points.cross(sig, x, zr, zhat, pxz);
+                        w.reset();
+                        kalman_update(x, pc, zhat, s, pxz, yr, nu, w)
+                            .map_err(|e| update_error(e, "UKF", run, t))
+                    },
+                )
                 .collect();
         first_error(results)
     }
