@@ -15,20 +15,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numpy as np
 
 import obsrs
-
-
-def best_of(fn, repeats):
-    best, out = np.inf, None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+from bench_gramian import best_of, rk4_trapezoid, trapezoid_weights
 
 
 def numpy_batch(x0, eps, t):
@@ -39,9 +30,7 @@ def numpy_batch(x0, eps, t):
     X[0, :, 1] -= eps
     X[1, :, 2] += eps
     X[1, :, 3] -= eps
-    w = np.zeros_like(t)
-    w[:-1] += np.diff(t) / 2
-    w[1:] += np.diff(t) / 2
+    w = trapezoid_weights(t)
 
     def rhs(X):
         x1, x2 = X[0], X[1]
@@ -55,15 +44,7 @@ def numpy_batch(x0, eps, t):
         D = np.stack([y[:, 0] - y[:, 1], y[:, 2] - y[:, 3]], axis=1) / (2 * eps)  # (B, 2)
         W[...] += wk * D[:, :, None] * D[:, None, :]
 
-    acc(X, w[0])
-    for k in range(1, t.size):
-        h = t[k] - t[k - 1]
-        k1 = rhs(X)
-        k2 = rhs(X + 0.5 * h * k1)
-        k3 = rhs(X + 0.5 * h * k2)
-        k4 = rhs(X + h * k3)
-        X = X + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
-        acc(X, w[k])
+    rk4_trapezoid(rhs, X, t, w, acc)
     return W
 
 

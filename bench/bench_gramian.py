@@ -59,6 +59,13 @@ def numpy_rk4_gramian(rhs, out, x0, eps, t, dirs):
         D = (Y[:, 0::2] - Y[:, 1::2]) / (2 * eps)
         W[...] += wk * (D.T @ D)
 
+    rk4_trapezoid(rhs, X, t, w, accumulate)
+    return W
+
+
+def rk4_trapezoid(rhs, X, t, w, accumulate):
+    """RK4 over the grid ``t`` from the lanes ``X``, calling ``accumulate(X, w[k])`` at every
+    grid point (the trapezoid weights ``w``); the NumPy baselines' one integration loop."""
     accumulate(X, w[0])
     for k in range(1, t.size):
         h = t[k] - t[k - 1]
@@ -68,7 +75,6 @@ def numpy_rk4_gramian(rhs, out, x0, eps, t, dirs):
         k4 = rhs(X + h * k3)
         X = X + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
         accumulate(X, w[k])
-    return W
 
 
 def scipy_gramian(rhs1, out1, x0, eps, t, dirs, rtol, atol, subset=None):
