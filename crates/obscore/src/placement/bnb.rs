@@ -190,6 +190,20 @@ struct Ctx<'a> {
     out: Eval,
 }
 
+/// A set offered as incumbent, sorted and, with `search`, improved by the swap local search:
+/// its log det (never below `v`) and the set.
+fn polish(p: &Problem, v: f64, mut set: Vec<usize>, search: bool) -> (f64, Vec<usize>) {
+    set.sort_unstable();
+    let mut v = v;
+    if search && v.is_finite() {
+        let mut evals = 0;
+        p.local_search(&mut set, &mut evals);
+        let mut buf = Vec::new();
+        v = v.max(p.logdet_set(&set, 0.0, p.singular_tol, &mut buf));
+    }
+    (v, set)
+}
+
 impl Ctx<'_> {
     fn level(&self) -> f64 {
         match self.target_logdet {
@@ -200,15 +214,7 @@ impl Ctx<'_> {
 
     fn offer(&mut self, v: f64, set: Vec<usize>, search: bool) {
         if v > self.best {
-            let mut set = set;
-            set.sort_unstable();
-            let mut v = v;
-            if search && v.is_finite() {
-                let mut evals = 0;
-                self.p.local_search(&mut set, &mut evals);
-                let mut buf = Vec::new();
-                v = v.max(self.p.logdet_set(&set, 0.0, self.p.singular_tol, &mut buf));
-            }
+            let (v, set) = polish(self.p, v, set, search);
             self.best = v;
             self.out.offers.push((v, set));
         }
@@ -673,15 +679,7 @@ impl BranchAndBound {
 
     fn offer(&mut self, v: f64, set: Vec<usize>, search: bool) {
         if v > self.best {
-            let mut set = set;
-            set.sort_unstable();
-            let mut v = v;
-            if search && v.is_finite() {
-                let mut evals = 0;
-                self.p.local_search(&mut set, &mut evals);
-                let mut buf = Vec::new();
-                v = v.max(self.p.logdet_set(&set, 0.0, self.p.singular_tol, &mut buf));
-            }
+            let (v, set) = polish(&self.p, v, set, search);
             self.best = v;
             self.best_set = set;
             self.record();
