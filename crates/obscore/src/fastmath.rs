@@ -5,8 +5,8 @@
 //! exp: Cody–Waite reduction y = k·ln2 + r with |r| ≤ ln2/2, a degree-13 Taylor polynomial for
 //! e^r − 1 (truncation below 2⁻⁵⁶ relative), and 2^k applied in two halves so that subnormal
 //! results come out right. tanh(x) = e/(e + 2) with e = expm1(2|x|), which has no cancellation
-//! for small |x|. sin/cos: x = k·π/2 + r with π/2 in three 33-bit parts (k·part exact for
-//! |k| < 2^20), fdlibm's kernels `__kernel_sin`/`__kernel_cos` on |r| ≤ π/4, the quadrant k mod 4
+//! for small |x|. sin/cos: x = k·π/2 + r with π/2 as two 33-bit parts (k·part exact for
+//! |k| < 2^19) and the double nearest the rest, fdlibm's kernels `__kernel_sin`/`__kernel_cos` on |r| ≤ π/4, the quadrant k mod 4
 //! chosen by arithmetic; |x| > [`TRIG_LIMIT`] and non-finite x go to libm in a second pass.
 //! Measured errors against libm are in the tests (a few ulp).
 
@@ -195,16 +195,6 @@ pub fn sin_cos_impl<const F: bool>(x: f64) -> (f64, f64) {
         if sin_neg { -s1 } else { s1 },
         if cos_neg { -c1 } else { c1 },
     )
-}
-
-/// sin x and cos x for |x| ≤ [`TRIG_LIMIT`], with plain multiply-adds.
-#[inline(always)]
-pub fn sin_cos(x: f64) -> (f64, f64) {
-    if x.abs() <= TRIG_LIMIT {
-        sin_cos_impl::<false>(x)
-    } else {
-        x.sin_cos()
-    }
 }
 
 /// Lanes the vectorised trig cannot reduce (|x| > [`TRIG_LIMIT`], ±∞, NaN) get libm's value.
@@ -419,7 +409,6 @@ mod tests {
                 );
             }
         }
-        assert_eq!(sin_cos(1e9), 1e9f64.sin_cos());
     }
 
     #[test]
