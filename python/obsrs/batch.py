@@ -281,20 +281,15 @@ def map_chunks(
         for f in futures:
             out.append(f.result())
         return out
-    except IntegrationError as e:
-        i = len(out)  # the piece that raised
+    except BaseException as e:
         for f in futures:
             cancel = getattr(f, "cancel", None)
             if callable(cancel):
                 cancel()
-        if lane_offsets is None or e.lane is None or not lane_offsets[i]:
+        i = len(out)  # the piece that raised
+        offset = lane_offsets[i] if lane_offsets else 0
+        if not isinstance(e, IntegrationError) or e.lane is None or not offset:
             raise
-        lane = e.lane + lane_offsets[i]
+        lane = e.lane + offset
         msg = e.message.replace(f"in lane {e.lane} ", f"in lane {lane} ", 1)
         raise IntegrationError(msg, e.time, lane, e.state) from e
-    except BaseException:
-        for f in futures:
-            cancel = getattr(f, "cancel", None)
-            if callable(cancel):
-                cancel()
-        raise
