@@ -28,6 +28,10 @@ pub struct BnbOptions {
     /// Ascent iterations for the root relaxation and for the other nodes.
     pub root_iters: usize,
     pub node_iters: usize,
+    /// Descent steps of the Fischer bound ([`super::fischer`]) at the root and at the other
+    /// nodes, where it applies (no rank excess); 0: not used.
+    pub root_fischer_iters: usize,
+    pub fischer_iters: usize,
     /// A node is enumerated instead of bounded when enumerating its completions costs less
     /// than this many times one bound computation.
     pub enum_factor: f64,
@@ -59,6 +63,8 @@ impl BnbOptions {
             roundings: 0,
             projected: false,
             fixing: false,
+            root_fischer_iters: 0,
+            fischer_iters: 0,
             batch: 1,
             ..BnbOptions::default()
         }
@@ -74,6 +80,8 @@ impl Default for BnbOptions {
             target: None,
             root_iters: 400,
             node_iters: 40,
+            root_fischer_iters: 300,
+            fischer_iters: 30,
             enum_factor: 4.0,
             initial: None,
             ils_rounds: 100,
@@ -167,7 +175,14 @@ struct Child {
     depth: u32,
     warm: Vec<f32>,
     parent_bound: f64,
-    iters: usize,
+    iters: Iters,
+}
+
+/// Iterations of a node's bound: the relaxation's ascent and the Fischer bound's descent.
+#[derive(Clone, Copy)]
+struct Iters {
+    relax: usize,
+    fischer: usize,
 }
 
 /// What evaluating one node produced.
@@ -234,7 +249,7 @@ impl Ctx<'_> {
         depth: u32,
         warm: &[f32],
         parent_bound: f64,
-        iters: usize,
+        iters: Iters,
     ) -> Option<Node> {
         self.out.nodes += 1;
         let p = &self.p;
@@ -288,7 +303,8 @@ impl Ctx<'_> {
         let n = free.len();
         let qbar = (free.iter().map(|&i| p.ranks[i]).sum::<usize>() as f64 / n as f64).max(1.0);
         let sf = s as f64;
-        let bound_cost = iters as f64 * (n as f64 * sf * sf * qbar + sf * sf * sf);
+        let bound_cost =
+            (iters.relax + iters.fischer) as f64 * (n as f64 * sf * sf * qbar + sf * sf * sf);
         let leaf_cost = sf * sf * sf / 3.0 + 2.0 * sf * sf;
         let cap = (self.opts.enum_factor * bound_cost / leaf_cost).min(1e12) as u64;
         let count = p.count_completions(&free, b, cap);
@@ -311,14 +327,15 @@ impl Ctx<'_> {
                 b,
                 rank_free,
                 &mut x,
-                iters,
+                iters.relax,
                 level,
                 self.opts.max_excess,
+                iters.fischer,
             )
         } else {
             let r = self
                 .p
-                .relax(&base, &fixed_us, &free, b, &mut x, iters, level);
+                .relax(&base, &fixed_us, &free, b, &mut x, iters.relax, level);
             bound::NodeBound {
                 bound: r.bound,
                 pruned: r.pruned,
@@ -526,7 +543,10 @@ impl BranchAndBound {
         let k = bb.p.k;
         let root_x = vec![0.0f32; k];
         let excluded = vec![0u64; k.div_ceil(64)];
-        let iters = bb.opts.root_iters;
+        let iters = Iters {
+            relax: bb.opts.root_iters,
+            fischer: bb.opts.root_fischer_iters,
+        };
         let root = Child {
             fixed: Vec::new(),
             excluded,
@@ -876,7 +896,10 @@ impl BranchAndBound {
                 j = i;
             }
         }
-        let iters = self.opts.node_iters;
+        let iters = Iters {
+            relax: self.opts.node_iters,
+            fischer: self.opts.fischer_iters,
+        };
         if j == usize::MAX {
             return vec![Child {
                 fixed: node.fixed,

@@ -10,6 +10,7 @@
 
 use faer::{Mat, Side};
 
+use super::fischer::FischerBound;
 use super::relax::knapsack_lp;
 use super::Problem;
 use crate::dense::{cholesky_logdet, forward_solve};
@@ -271,6 +272,21 @@ pub(super) struct NodeBound {
     pub projected: bool,
 }
 
+impl NodeBound {
+    /// Keeps the Fischer bound `fb` (shifted by `shift`) when it is the smaller (with its
+    /// linear form for the fixing); skipped when the node is already pruned.
+    fn tighten(&mut self, fb: Option<FischerBound>, shift: f64, level: f64) {
+        let Some(fb) = fb else { return };
+        if self.pruned || fb.bound + shift >= self.bound || fb.bound.is_nan() {
+            return;
+        }
+        self.bound = fb.bound + shift;
+        self.pruned = fb.pruned || self.bound < level;
+        self.lin_const = fb.lin_const + shift;
+        self.lin = fb.lin;
+    }
+}
+
 impl Problem {
     /// The bound of a node (`F` = `fixed`, free candidates `free`, budget `b`, base `W_F`),
     /// chosen by cost: the projected bound of [`Projected`] when it applies (its relaxation
@@ -291,17 +307,23 @@ impl Problem {
         iters: usize,
         level: f64,
         max_excess: usize,
+        fischer_iters: usize,
     ) -> NodeBound {
         let proj = project(self, fixed, free, b, rank_free, max_excess);
         let Some(pr) = proj else {
             let r = self.relax(base, fixed, free, b, x, iters, level);
-            return NodeBound {
+            let mut nb = NodeBound {
                 bound: r.bound,
                 pruned: r.pruned,
                 lin_const: r.lin_const,
                 lin: r.lin,
                 projected: false,
             };
+            // Nothing fixed and no rank to spare: the Fischer bound of the full problem.
+            if fixed.is_empty() && rank_free <= self.s as f64 + 1e-9 {
+                nb.tighten(self.fischer(free, b, x, fischer_iters, level), 0.0, level);
+            }
+            return nb;
         };
         let d = pr.sub.s;
         let shift = pr.logdet_fixed + pr.excess_term;
@@ -310,13 +332,19 @@ impl Problem {
         let r = pr.sub.relax(&zeros, &[], &idx, b, x, iters, level - shift);
         let bp = r.bound + shift;
         if r.pruned || pr.excess == 0 {
-            return NodeBound {
+            let mut nb = NodeBound {
                 bound: bp,
                 pruned: r.pruned,
                 lin_const: r.lin_const + shift,
                 lin: r.lin,
                 projected: true,
             };
+            if !r.pruned {
+                // No rank excess: the Fischer bound of the projected problem.
+                let fb = pr.sub.fischer(&idx, b, x, fischer_iters, level - shift);
+                nb.tighten(fb, shift, level);
+            }
+            return nb;
         }
         // The joint linearisation of the excess term (see [`joint_excess`]).
         let (mut bp, mut jconst, mut jlin) = (bp, r.lin_const + shift, r.lin.clone());

@@ -47,6 +47,7 @@
 mod bnb;
 mod bound;
 mod exhaustive;
+mod fischer;
 mod greedy;
 mod relax;
 #[cfg(test)]

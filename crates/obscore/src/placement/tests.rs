@@ -3,6 +3,7 @@
 use std::time::Instant;
 
 use super::bound;
+use super::fischer;
 use super::relax;
 use super::*;
 use crate::dense::cholesky_logdet;
@@ -354,6 +355,7 @@ fn check_node_bounds(p: &Problem, seed: u64, nodes: usize) -> (usize, usize, f64
                 iters,
                 f64::NEG_INFINITY,
                 2,
+                iters,
             );
             assert!(
                 nb.bound >= truth - 1e-8 * truth.abs().max(1.0),
@@ -484,6 +486,7 @@ fn placement_fixing_never_removes_a_good_completion() {
                         iters,
                         f64::NEG_INFINITY,
                         2,
+                        iters,
                     );
                     for slack in [1e-9, 0.3, 1.0] {
                         let level = truth - slack;
@@ -594,7 +597,7 @@ fn placement_probe_large() {
 #[test]
 fn placement_branch_and_bound_is_independent_of_the_thread_count() {
     // Large enough for batches of parallel node evaluations and parallel loops inside them.
-    let (k, s, r) = (60, 10, 5);
+    let (k, s, r) = (120, 12, 6);
     let g = random_gramians(k, s, 2, 4242);
     let p = problem(&g, k, s, r as f64);
     let opts = BnbOptions {
@@ -625,5 +628,189 @@ fn placement_branch_and_bound_is_independent_of_the_thread_count() {
         assert_eq!(other.lower_bound.to_bits(), one.lower_bound.to_bits());
         assert_eq!((other.nodes, other.status), (one.nodes, one.status));
         assert_eq!(open, open1);
+    }
+}
+
+/// Every completion's scaled `log det` over all subsets of `0..k` within the budget.
+fn every_completion(p: &Problem) -> Vec<(Vec<usize>, f64)> {
+    let free: Vec<usize> = (0..p.k()).collect();
+    all_completions(p, &[], &free, p.budget())
+}
+
+#[test]
+fn placement_fischer_bound_holds_and_starts_below_the_concavity_bound() {
+    // (k, s, ranks, r, weighted): every completion has rank <= s (no excess).
+    type Case = (usize, usize, &'static [usize], f64, bool);
+    let cases: [Case; 5] = [
+        (10, 6, &[2], 3.0, false),
+        (11, 8, &[2], 4.0, false),
+        (10, 6, &[1, 2], 3.0, false),
+        (10, 4, &[1], 4.0, false),
+        (10, 6, &[2], 3.0, true),
+    ];
+    let mut tighter = 0;
+    for (c, &(k, s, qs, r, weighted)) in cases.iter().enumerate() {
+        for seed in 0..4u64 {
+            let g = mixed_gramians(k, s, qs, 900 + 10 * c as u64 + seed);
+            // weights 1 or 1.5 with budget r: still at most r members, so rank <= s
+            let wts: Vec<f64> = (0..k).map(|i| if i % 3 == 0 { 1.5 } else { 1.0 }).collect();
+            let w = weighted.then_some(&wts[..]);
+            let p = Problem::new(&g, k, s, w, r, SINGULAR_TOL, RIDGE).unwrap();
+            let comps = every_completion(&p);
+            let truth = comps.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+            let free: Vec<usize> = (0..k).collect();
+            let mut rng = Rng(seed + 77);
+            let x: Vec<f64> = (0..k).map(|_| 0.1 + 0.5 * rng.uniform()).collect();
+            // the concavity bound at the same M0 = Σ x_j W_j (unit weights: top-r traces)
+            let mut l = vec![0.0; s * s];
+            for (j, &xj) in x.iter().enumerate() {
+                for (a, wv) in l.iter_mut().zip(p.wmat(j)) {
+                    *a += xj * wv;
+                }
+            }
+            let logdet_m0 = cholesky_logdet(&mut l, s, 0.0).unwrap();
+            let traces = p.traces(&l);
+            let lin = relax::knapsack_lp(
+                &traces,
+                p.weights(),
+                p.unit_weights,
+                p.budget(),
+                &mut Vec::new(),
+            );
+            let concavity = logdet_m0 - s as f64 + lin;
+            let mut previous = f64::INFINITY;
+            for iters in [0, 3, 30, 200] {
+                let fb = p
+                    .fischer(&free, p.budget(), &x, iters, f64::NEG_INFINITY)
+                    .unwrap();
+                let tol = 1e-9 * truth.abs().max(1.0);
+                assert!(
+                    fb.bound >= truth - tol,
+                    "case {c} seed {seed} iters {iters}: Fischer {} below the optimum {truth}",
+                    fb.bound
+                );
+                assert!(
+                    fb.bound <= previous + 1e-12,
+                    "more steps never raise the bound"
+                );
+                previous = fb.bound;
+                if iters == 0 {
+                    assert!(
+                        fb.bound <= concavity + 1e-9,
+                        "case {c}: Fischer {} above the concavity bound {concavity} at M0",
+                        fb.bound
+                    );
+                }
+                // its linear form bounds every single completion and gives the bound
+                let kp = relax::knapsack_lp(
+                    &fb.lin,
+                    p.weights(),
+                    p.unit_weights,
+                    p.budget(),
+                    &mut Vec::new(),
+                );
+                assert!(fb.lin_const + kp >= fb.bound - 1e-9);
+                for (t, v) in &comps {
+                    let sum: f64 = t.iter().map(|&j| fb.lin[j]).sum();
+                    assert!(
+                        fb.lin_const + sum >= v - tol,
+                        "linear form below a completion"
+                    );
+                }
+            }
+            if previous < concavity - 1e-3 {
+                tighter += 1;
+            }
+        }
+    }
+    assert!(
+        tighter >= 15,
+        "the descent tightens the bound: {tighter} of 20"
+    );
+}
+
+#[test]
+fn placement_fischer_bound_is_exact_for_a_single_completion() {
+    // Three rank-2 candidates in 6 dimensions, all three chosen: min over Λ of the bound is
+    // log det(W_1 + W_2 + W_3) (Λ = W_T⁻¹ makes Fischer's inequality an equality).
+    for seed in 0..5 {
+        let (k, s) = (3, 6);
+        let g = random_gramians(k, s, 2, 1300 + seed);
+        let p = problem(&g, k, s, 3.0);
+        let truth = -p.cost(&[0, 1, 2]).unwrap() - p.log_scale();
+        let fb = p
+            .fischer(&[0, 1, 2], 3.0, &[0.2, 0.9, 0.5], 400, f64::NEG_INFINITY)
+            .unwrap();
+        assert!(fb.bound >= truth - 1e-9);
+        assert!(
+            fb.bound - truth < 1e-6,
+            "seed {seed}: {} against {truth}",
+            fb.bound
+        );
+    }
+}
+
+#[test]
+fn placement_exact_rank_knapsack_against_brute_force() {
+    let mut rng = Rng(4711);
+    for case in 0..300 {
+        let n = 3 + case % 6;
+        let d = 2 + case % 5;
+        let uniform = case % 3 == 0;
+        let unit = case % 2 == 0;
+        let rho: Vec<usize> = (0..n)
+            .map(|_| {
+                if uniform {
+                    1 + d % 2
+                } else {
+                    1 + (rng.uniform() * 3.0) as usize
+                }
+            })
+            .collect();
+        let c: Vec<f64> = (0..n).map(|_| 4.0 * rng.normal()).collect();
+        let w: Vec<f64> = (0..n)
+            .map(|_| if unit { 1.0 } else { 0.5 + rng.uniform() })
+            .collect();
+        let b = if unit {
+            (1 + case % 4) as f64
+        } else {
+            1.0 + 3.0 * rng.uniform()
+        };
+        let mut best = f64::NEG_INFINITY;
+        for mask in 0u32..(1 << n) {
+            let t: Vec<usize> = (0..n).filter(|&j| mask >> j & 1 == 1).collect();
+            let rank: usize = t.iter().map(|&j| rho[j]).sum();
+            let cost: f64 = t.iter().map(|&j| w[j]).sum();
+            if rank == d && cost <= b + 1e-12 {
+                best = best.max(t.iter().map(|&j| c[j]).sum());
+            }
+        }
+        let (v, alpha) = fischer::exact_rank_knapsack(
+            &c,
+            &rho,
+            &w,
+            unit,
+            b,
+            d,
+            &mut Vec::new(),
+            &mut Vec::new(),
+        );
+        assert!(
+            v >= best - 1e-9,
+            "case {case}: {v} below the best set {best}"
+        );
+        if uniform && unit {
+            let same = v == best || (v - best).abs() <= 1e-12 * (1.0 + best.abs());
+            assert!(same, "case {case}: the top-m sum {v} is exact ({best})");
+        }
+        if v.is_finite() {
+            // the α returned reproduces the value through the shifted knapsack
+            let shifted: Vec<f64> = (0..n).map(|j| c[j] - alpha * rho[j] as f64).collect();
+            let kp = relax::knapsack_lp(&shifted, &w, unit, b, &mut Vec::new());
+            assert!(
+                (alpha * d as f64 + kp - v).abs() <= 1e-9 * (1.0 + v.abs()),
+                "case {case}"
+            );
+        }
     }
 }
