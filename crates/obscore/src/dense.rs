@@ -118,6 +118,34 @@ pub fn add_gram(w: &mut [f64], d: &[f64], rows: usize, s: usize, alpha: f64) {
     clear_upper_registers();
 }
 
+/// `Y ← L⁻¹ Y` for the columns of `y` (each of length `s`, concatenated), `L` the row-major
+/// lower factor of [`cholesky_logdet`] (its strict upper part is not read): many columns at
+/// once through faer's blocked solve (per column, [`forward_solve`] is the faster one).
+pub(crate) fn forward_solve_columns(l: &[f64], s: usize, y: &mut [f64]) {
+    let n = y.len() / s.max(1);
+    if n == 0 || s == 0 {
+        return;
+    }
+    let lm = MatRef::from_row_major_slice(&l[..s * s], s, s);
+    let ym = MatMut::from_column_major_slice_mut(&mut y[..n * s], s, n);
+    faer::linalg::triangular_solve::solve_lower_triangular_in_place(lm, ym, Par::Seq);
+    clear_upper_registers();
+}
+
+/// `dst = A · Y` for `A` row-major `s × s` and the columns of `y` (each of length `s`,
+/// concatenated; `dst` likewise).
+pub(crate) fn times_columns(a: &[f64], s: usize, y: &[f64], dst: &mut [f64]) {
+    let n = y.len() / s.max(1);
+    if n == 0 || s == 0 {
+        return;
+    }
+    let am = MatRef::from_row_major_slice(&a[..s * s], s, s);
+    let ym = MatRef::from_column_major_slice(&y[..n * s], s, n);
+    let dm = MatMut::from_column_major_slice_mut(&mut dst[..n * s], s, n);
+    matmul(dm, Accum::Replace, am, ym, 1.0, Par::Seq);
+    clear_upper_registers();
+}
+
 // Small dense kernels of the placement methods (s is a few tens: unblocked row-major loops beat a
 // general library here).
 #[inline]
@@ -204,6 +232,41 @@ pub fn symmetrize(w: &mut [f64], s: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn column_kernels_match_the_loops() {
+        let s = 7;
+        let mut a: Vec<f64> = (0..s * s).map(|i| (i as f64 * 0.37).sin()).collect();
+        for i in 0..s {
+            a[i * s + i] += 4.0;
+        }
+        let mut m = vec![0.0; s * s];
+        gemm(&mut m, &a, &transpose(&a, s), s, s, s, 1.0, false);
+        let mut l = m.clone();
+        cholesky_logdet(&mut l, s, 0.0).unwrap();
+        let y: Vec<f64> = (0..5 * s).map(|i| (i as f64 * 0.11).cos()).collect();
+        let mut fast = y.clone();
+        forward_solve_columns(&l, s, &mut fast);
+        let mut slow = y.clone();
+        for col in slow.chunks_exact_mut(s) {
+            forward_solve(&l, s, col);
+        }
+        for (f, w) in fast.iter().zip(&slow) {
+            assert!((f - w).abs() <= 1e-13 * (1.0 + w.abs()));
+        }
+        let mut prod = vec![0.0; 5 * s];
+        times_columns(&a, s, &y, &mut prod);
+        for c in 0..5 {
+            for r in 0..s {
+                let want: f64 = (0..s).map(|k| a[r * s + k] * y[c * s + k]).sum();
+                assert!((prod[c * s + r] - want).abs() <= 1e-13 * (1.0 + want.abs()));
+            }
+        }
+    }
+
+    fn transpose(a: &[f64], s: usize) -> Vec<f64> {
+        (0..s * s).map(|t| a[(t % s) * s + t / s]).collect()
+    }
 
     #[test]
     fn gemm_matches_loops() {

@@ -46,7 +46,7 @@
 
 use super::relax::knapsack_lp;
 use super::{Problem, RELAX_PIVOT_MIN};
-use crate::dense::{cholesky_logdet, forward_solve};
+use crate::dense::{cholesky_logdet, forward_solve, forward_solve_columns, times_columns};
 
 /// A Fischer bound (scaled `log det`) and its linear form for [`super::bound::fixings`]:
 /// `bound = lin_const + knapsack(lin)`, and `lin_const + Σ_{j ∈ T} lin_j` bounds every single
@@ -282,9 +282,7 @@ impl Problem {
         for &i in free {
             y.extend_from_slice(self.factor(i));
         }
-        for col in y.chunks_exact_mut(d) {
-            forward_solve(&l, d, col);
-        }
+        forward_solve_columns(&l, d, &mut y);
         let wts: Vec<f64> = free.iter().map(|&i| self.weights[i]).collect();
         let unit = self.unit_weights;
         let qmax = rho.iter().copied().max().unwrap_or(1).max(1);
@@ -407,17 +405,13 @@ impl Problem {
                 eta *= 0.5;
                 continue;
             };
-            // Y' = Cᵀ Y: (Cᵀ y)_i = Σ_{k ≥ i} C[k][i] y_k, with the rows of Cᵀ contiguous
+            // Y' = Cᵀ Y (`upper` = Cᵀ row-major, zero below the diagonal)
             for i in 0..d {
                 for k in i..d {
                     upper[i * d + k] = a[k * d + i];
                 }
             }
-            for (src, dst) in y.chunks_exact(d).zip(yt.chunks_exact_mut(d)) {
-                for i in 0..d {
-                    dst[i] = crate::dense::dot(&upper[i * d + i..(i + 1) * d], &src[i..]);
-                }
-            }
+            times_columns(&upper, d, &y, &mut yt);
             let kt = konst - logdet_a;
             let (phit, alphat) = value(&yt, kt, &mut ct, &mut order, &mut pick_t);
             if phit < phi {

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use super::bound::{self, Linearisation};
 use super::{Problem, PAR_MIN_WORK, RELAX_PIVOT_MIN};
-use crate::dense::{cholesky_logdet, whitened_gram};
+use crate::dense::{cholesky_logdet, forward_solve_columns, whitened_gram};
 
 /// Maximum of `sum_j c_j v_j` over `0 <= v <= 1`, `sum_j w_j v_j <= b` (fractional knapsack;
 /// `c >= 0`, `w > 0`). With unit weights and integer `b` this is the sum of the `b` largest `c`.
@@ -32,40 +32,86 @@ pub(super) fn knapsack_lp(c: &[f64], w: &[f64], unit: bool, b: f64, order: &mut 
 }
 
 /// Projection of `y` onto `{0 <= x <= 1, sum w x <= b}` in the metric `sum d_j (x_j - y_j)^2`:
-/// `x_j = clip(y_j - lambda w_j / d_j, 0, 1)` with the multiplier found by bisection.
-fn scaled_projection(y: &[f64], d: &[f64], w: &[f64], b: f64, x: &mut [f64]) {
-    let at = |lambda: f64, x: &mut [f64]| -> f64 {
+/// `x_j = clip(y_j - lambda r_j, 0, 1)`, `r_j = w_j / d_j`, with the multiplier `lambda >= 0`
+/// where the budget used, a piecewise linear nonincreasing function of `lambda`, meets `b`:
+/// found exactly by walking its sorted breakpoints (`(y_j − 1) / r_j`, where `x_j` leaves 1,
+/// and `y_j / r_j`, where it reaches 0). `scratch` holds the breakpoints.
+pub(super) fn scaled_projection(
+    y: &[f64],
+    d: &[f64],
+    w: &[f64],
+    b: f64,
+    x: &mut [f64],
+    scratch: &mut Vec<(f64, usize)>,
+) {
+    let n = y.len();
+    let used_at = |lambda: f64, x: &mut [f64]| -> f64 {
         let mut used = 0.0;
-        for j in 0..y.len() {
+        for j in 0..n {
             let v = (y[j] - lambda * w[j] / d[j]).clamp(0.0, 1.0);
             x[j] = v;
             used += w[j] * v;
         }
         used
     };
-    if at(0.0, x) <= b {
+    let used0 = used_at(0.0, x);
+    if used0 <= b {
         return;
     }
-    let mut lo = 0.0;
-    let mut hi = y
-        .iter()
-        .zip(d.iter().zip(w))
-        .map(|(&yj, (&dj, &wj))| (yj * dj / wj).max(0.0))
-        .fold(0.0, f64::max)
-        + 1e-300;
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if at(mid, x) > b {
-            lo = mid;
-        } else {
-            hi = mid;
+    // Events along lambda > 0: (breakpoint, j) with j < n: x_j starts to fall from 1;
+    // j >= n: x_{j-n} reaches 0.
+    scratch.clear();
+    let mut slope = 0.0; // d used / d lambda at lambda = 0+
+    for j in 0..n {
+        let r = w[j] / d[j];
+        if y[j] > 1.0 {
+            scratch.push(((y[j] - 1.0) / r, j));
+        } else if y[j] > 0.0 {
+            slope -= w[j] * r;
         }
-        if hi - lo <= 1e-15 * hi {
-            break;
+        if y[j] > 0.0 {
+            scratch.push((y[j] / r, n + j));
         }
     }
-    at(hi, x);
+    scratch.sort_unstable_by(|a, c| a.0.total_cmp(&c.0).then(a.1.cmp(&c.1)));
+    let (mut lam, mut used) = (0.0, used0);
+    let mut lambda = f64::NAN;
+    for &(bp, e) in scratch.iter() {
+        let next = used + slope * (bp - lam);
+        if next <= b {
+            lambda = if slope < 0.0 {
+                lam + (b - used) / slope
+            } else {
+                bp
+            };
+            break;
+        }
+        (lam, used) = (bp, next);
+        let j = e % n;
+        let wr = w[j] * w[j] / d[j];
+        if e < n {
+            slope -= wr;
+        } else {
+            slope += wr;
+        }
+    }
+    if !lambda.is_finite() {
+        lambda = lam;
+    }
+    // Rounding can leave the budget exceeded by a few ulps: step lambda up until it is not.
+    let mut step = 1e-15 * lambda.abs().max(1e-300);
+    for _ in 0..200 {
+        if used_at(lambda, x) <= b {
+            return;
+        }
+        lambda += step;
+        step *= 2.0;
+    }
 }
+
+/// Columns whitened together by one blocked triangular solve in [`Problem::relax`] (a constant:
+/// the blocks, not the threads, decide the arithmetic).
+const SOLVE_COLUMNS: usize = 256;
 
 /// Result of one node relaxation.
 pub(super) struct Relaxed {
@@ -99,8 +145,9 @@ impl Problem {
         let n = free.len();
         let wts: Vec<f64> = free.iter().map(|&i| p.weights[i]).collect();
         let ones = vec![1.0; n];
+        let mut events = Vec::new();
         let y: Vec<f64> = x.to_vec();
-        scaled_projection(&y, &ones, &wts, b, x);
+        scaled_projection(&y, &ones, &wts, b, x, &mut events);
         let used: f64 = x.iter().zip(&wts).map(|(a, c)| a * c).sum();
         // Fill an empty start (e.g. an exclude child) uniformly.
         let total_w: f64 = wts.iter().sum();
@@ -111,7 +158,7 @@ impl Problem {
                 *v = (*v + extra).min(1.0);
             }
             let y: Vec<f64> = x.to_vec();
-            scaled_projection(&y, &ones, &wts, b, x);
+            scaled_projection(&y, &ones, &wts, b, x, &mut events);
         }
         let form = |x: &[f64], m: &mut Vec<f64>| {
             m.clear();
@@ -168,34 +215,44 @@ impl Problem {
         let mut lin_const = f64::INFINITY;
         let mut best_lin: Vec<f64> = Vec::new();
         let par = n * ss * q >= PAR_MIN_WORK;
+        // the free candidates' factors, concatenated (candidate t at goff[t]..goff[t + 1])
+        let mut goff = Vec::with_capacity(n + 1);
+        let mut gcat = Vec::new();
+        goff.push(0);
+        for &i in free {
+            gcat.extend_from_slice(p.factor(i));
+            goff.push(gcat.len());
+        }
+        let mut ycat = vec![0.0; gcat.len()];
         for _it in 0..iters.max(1) {
-            // Gradient and Hessian diagonal: g_j = tr(M^-1 W_j), h_j = tr((M^-1 W_j)^2).
+            // Gradient and Hessian diagonal: g_j = tr(M^-1 W_j), h_j = tr((M^-1 W_j)^2), from
+            // the whitened factors L⁻¹ G_j (all free candidates solved together, in blocks of
+            // a fixed number of columns so that the result does not depend on the threads).
+            ycat.copy_from_slice(&gcat);
             if par {
-                let gh: Vec<(f64, f64)> = free
-                    .par_iter()
-                    .with_min_len(8)
-                    .map_init(
-                        || (vec![0.0; q * s], vec![0.0; q * q]),
-                        |(yb, gr), &i| {
-                            let qi = p.ranks[i];
-                            whitened_gram(&l, s, p.factor(i), qi, yb, gr);
-                            let tr: f64 = (0..qi).map(|a| gr[a * qi + a]).sum();
-                            let fro: f64 = gr[..qi * qi].iter().map(|v| v * v).sum();
-                            (tr, fro)
-                        },
-                    )
-                    .collect();
-                for (t, (a, c)) in gh.into_iter().enumerate() {
-                    g[t] = a;
-                    h[t] = c;
-                }
+                ycat.par_chunks_mut(SOLVE_COLUMNS * s)
+                    .for_each(|blk| forward_solve_columns(&l, s, blk));
             } else {
-                for (t, &i) in free.iter().enumerate() {
-                    let qi = p.ranks[i];
-                    whitened_gram(&l, s, p.factor(i), qi, &mut ybuf, &mut gram);
-                    g[t] = (0..qi).map(|a| gram[a * qi + a]).sum();
-                    h[t] = gram[..qi * qi].iter().map(|v| v * v).sum();
+                for blk in ycat.chunks_mut(SOLVE_COLUMNS * s) {
+                    forward_solve_columns(&l, s, blk);
                 }
+            }
+            for t in 0..n {
+                let y = &ycat[goff[t]..goff[t + 1]];
+                let qi = (goff[t + 1] - goff[t]) / s;
+                let (mut tr, mut fro) = (0.0, 0.0);
+                for a in 0..qi {
+                    let ya = &y[a * s..(a + 1) * s];
+                    let aa = crate::dense::dot(ya, ya);
+                    tr += aa;
+                    fro += aa * aa;
+                    for c in 0..a {
+                        let ac = crate::dense::dot(ya, &y[c * s..(c + 1) * s]);
+                        fro += 2.0 * ac * ac;
+                    }
+                }
+                g[t] = tr;
+                h[t] = fro;
             }
             let mut tr_fixed = 0.0;
             for &i in fixed {
@@ -236,7 +293,7 @@ impl Problem {
                 d[t] = h[t].max(1e-8 * hmax).max(1e-300);
                 yv[t] = x[t] + g[t] / d[t];
             }
-            scaled_projection(&yv, &d, &wts, b, &mut xp);
+            scaled_projection(&yv, &d, &wts, b, &mut xp, &mut events);
             let slope: f64 = (0..n).map(|t| g[t] * (xp[t] - x[t])).sum();
             if slope <= 1e-12 {
                 break;

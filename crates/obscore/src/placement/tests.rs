@@ -554,8 +554,9 @@ fn placement_branch_and_bound_equals_exhaustive_with_rank_excess_and_weights() {
     }
 }
 
-/// Probe of a larger search: `PROBE="k s r seconds node_iters" cargo test --release -p obscore
-/// placement_probe_large -- --ignored --nocapture`.
+/// Probe of a larger search: `PROBE="k s r seconds node_iters [max_excess max_nodes
+/// fischer_iters root_fischer_iters]" cargo test --release -p obscore placement_probe_large --
+/// --ignored --nocapture`.
 #[test]
 #[ignore]
 fn placement_probe_large() {
@@ -576,6 +577,8 @@ fn placement_probe_large() {
                 node_iters: v[4] as usize,
                 max_excess: v.get(5).map_or(bound::MAX_EXCESS, |&m| m as usize),
                 max_nodes: v.get(6).map_or(u64::MAX, |&m| m as u64),
+                fischer_iters: v.get(7).map_or(30, |&m| m as usize),
+                root_fischer_iters: v.get(8).map_or(300, |&m| m as usize),
                 ..BnbOptions::default()
             })
             .unwrap();
@@ -810,6 +813,59 @@ fn placement_exact_rank_knapsack_against_brute_force() {
             assert!(
                 (alpha * d as f64 + kp - v).abs() <= 1e-9 * (1.0 + v.abs()),
                 "case {case}"
+            );
+        }
+    }
+}
+
+#[test]
+fn placement_scaled_projection_against_bisection() {
+    // The breakpoint walk against a plain bisection on the multiplier, and the optimality
+    // conditions: feasible, and the budget is used up when the projection moves y.
+    let mut rng = Rng(99);
+    for case in 0..400 {
+        let n = 1 + case % 30;
+        let y: Vec<f64> = (0..n).map(|_| 1.5 * rng.normal() + 0.3).collect();
+        let d: Vec<f64> = (0..n).map(|_| 0.1 + 3.0 * rng.uniform()).collect();
+        let w: Vec<f64> = (0..n)
+            .map(|j| {
+                if case % 2 == 0 {
+                    1.0
+                } else {
+                    0.5 + j as f64 % 3.0
+                }
+            })
+            .collect();
+        let b = 0.2 + rng.uniform() * n as f64 * 0.5;
+        let mut x = vec![0.0; n];
+        relax::scaled_projection(&y, &d, &w, b, &mut x, &mut Vec::new());
+        let at = |lam: f64| -> Vec<f64> {
+            (0..n)
+                .map(|j| (y[j] - lam * w[j] / d[j]).clamp(0.0, 1.0))
+                .collect()
+        };
+        let used = |x: &[f64]| -> f64 { x.iter().zip(&w).map(|(a, c)| a * c).sum() };
+        let want = if used(&at(0.0)) <= b {
+            at(0.0)
+        } else {
+            let (mut lo, mut hi) = (0.0, 1e6);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if used(&at(mid)) > b {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            at(hi)
+        };
+        assert!(used(&x) <= b + 1e-12, "case {case}: infeasible");
+        for j in 0..n {
+            assert!(
+                (x[j] - want[j]).abs() <= 1e-9,
+                "case {case}: {} vs {}",
+                x[j],
+                want[j]
             );
         }
     }
