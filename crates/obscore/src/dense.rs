@@ -132,6 +132,23 @@ pub(crate) fn forward_solve_columns(l: &[f64], s: usize, y: &mut [f64]) {
     clear_upper_registers();
 }
 
+/// `inv = L⁻¹` (row-major, zero above the diagonal) for the row-major lower factor `L` of
+/// [`cholesky_logdet`] (its strict upper part is not read).
+pub(crate) fn lower_inverse(l: &[f64], s: usize, inv: &mut [f64]) {
+    inv[..s * s].fill(0.0);
+    // column c of L⁻¹ solves L x = e_c; x_i = 0 for i < c
+    for c in 0..s {
+        inv[c * s + c] = 1.0 / l[c * s + c];
+        for i in c + 1..s {
+            let mut v = 0.0;
+            for k in c..i {
+                v += l[i * s + k] * inv[k * s + c];
+            }
+            inv[i * s + c] = -v / l[i * s + i];
+        }
+    }
+}
+
 /// `dst = A · Y` for `A` row-major `s × s` and the columns of `y` (each of length `s`,
 /// concatenated; `dst` likewise).
 pub(crate) fn times_columns(a: &[f64], s: usize, y: &[f64], dst: &mut [f64]) {
@@ -253,6 +270,13 @@ mod tests {
         }
         for (f, w) in fast.iter().zip(&slow) {
             assert!((f - w).abs() <= 1e-13 * (1.0 + w.abs()));
+        }
+        let mut inv = vec![0.0; s * s];
+        lower_inverse(&l, s, &mut inv);
+        let mut viainv = vec![0.0; 5 * s];
+        times_columns(&inv, s, &y, &mut viainv);
+        for (f, w) in viainv.iter().zip(&slow) {
+            assert!((f - w).abs() <= 1e-12 * (1.0 + w.abs()));
         }
         let mut prod = vec![0.0; 5 * s];
         times_columns(&a, s, &y, &mut prod);

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use super::bound::{self, Linearisation};
 use super::{Problem, PAR_MIN_WORK, RELAX_PIVOT_MIN};
-use crate::dense::{cholesky_logdet, forward_solve_columns, whitened_gram};
+use crate::dense::{cholesky_logdet, lower_inverse, times_columns, whitened_gram};
 
 /// Maximum of `sum_j c_j v_j` over `0 <= v <= 1`, `sum_j w_j v_j <= b` (fractional knapsack;
 /// `c >= 0`, `w > 0`). With unit weights and integer `b` this is the sum of the `b` largest `c`.
@@ -224,18 +224,18 @@ impl Problem {
             goff.push(gcat.len());
         }
         let mut ycat = vec![0.0; gcat.len()];
+        let mut linv = vec![0.0; ss];
         for _it in 0..iters.max(1) {
             // Gradient and Hessian diagonal: g_j = tr(M^-1 W_j), h_j = tr((M^-1 W_j)^2), from
             // the whitened factors L⁻¹ G_j (all free candidates solved together, in blocks of
             // a fixed number of columns so that the result does not depend on the threads).
-            ycat.copy_from_slice(&gcat);
+            lower_inverse(&l, s, &mut linv);
             if par {
                 ycat.par_chunks_mut(SOLVE_COLUMNS * s)
-                    .for_each(|blk| forward_solve_columns(&l, s, blk));
+                    .zip(gcat.par_chunks(SOLVE_COLUMNS * s))
+                    .for_each(|(dst, src)| times_columns(&linv, s, src, dst));
             } else {
-                for blk in ycat.chunks_mut(SOLVE_COLUMNS * s) {
-                    forward_solve_columns(&l, s, blk);
-                }
+                times_columns(&linv, s, &gcat, &mut ycat);
             }
             for t in 0..n {
                 let y = &ycat[goff[t]..goff[t + 1]];
