@@ -149,16 +149,16 @@ pub(crate) fn lower_inverse(l: &[f64], s: usize, inv: &mut [f64]) {
     }
 }
 
-/// `dst = A · Y` for `A` row-major `s × s` and the columns of `y` (each of length `s`,
-/// concatenated; `dst` likewise).
-pub(crate) fn times_columns(a: &[f64], s: usize, y: &[f64], dst: &mut [f64]) {
+/// `dst = A · Y` for `A` row-major `m × s` and the columns of `y` (each of length `s`,
+/// concatenated; `dst` likewise with columns of length `m`).
+pub(crate) fn times_columns(a: &[f64], m: usize, s: usize, y: &[f64], dst: &mut [f64]) {
     let n = y.len() / s.max(1);
-    if n == 0 || s == 0 {
+    if n == 0 || s == 0 || m == 0 {
         return;
     }
-    let am = MatRef::from_row_major_slice(&a[..s * s], s, s);
+    let am = MatRef::from_row_major_slice(&a[..m * s], m, s);
     let ym = MatRef::from_column_major_slice(&y[..n * s], s, n);
-    let dm = MatMut::from_column_major_slice_mut(&mut dst[..n * s], s, n);
+    let dm = MatMut::from_column_major_slice_mut(&mut dst[..n * m], m, n);
     matmul(dm, Accum::Replace, am, ym, 1.0, Par::Seq);
     clear_upper_registers();
 }
@@ -274,12 +274,12 @@ mod tests {
         let mut inv = vec![0.0; s * s];
         lower_inverse(&l, s, &mut inv);
         let mut viainv = vec![0.0; 5 * s];
-        times_columns(&inv, s, &y, &mut viainv);
+        times_columns(&inv, s, s, &y, &mut viainv);
         for (f, w) in viainv.iter().zip(&slow) {
             assert!((f - w).abs() <= 1e-12 * (1.0 + w.abs()));
         }
         let mut prod = vec![0.0; 5 * s];
-        times_columns(&a, s, &y, &mut prod);
+        times_columns(&a, s, s, &y, &mut prod);
         for c in 0..5 {
             for r in 0..s {
                 let want: f64 = (0..s).map(|k| a[r * s + k] * y[c * s + k]).sum();

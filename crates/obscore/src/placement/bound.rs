@@ -163,8 +163,17 @@ pub(super) fn project(
     if keep.len() != d {
         return None;
     }
-    // Projected factors U^T G_j and the excess values c_j.
-    let mut g = Vec::new();
+    // Projected factors U^T G_j (one product for all free candidates) and the excess values c_j.
+    let ut: Vec<f64> = keep
+        .iter()
+        .flat_map(|&e| (0..s).map(move |r| uvec[(r, e)]))
+        .collect();
+    let mut gcat = Vec::new();
+    for &j in free {
+        gcat.extend_from_slice(p.factor(j));
+    }
+    let mut g = vec![0.0; gcat.len() / s * d];
+    crate::dense::times_columns(&ut, d, s, &gcat, &mut g);
     let mut ranks = Vec::with_capacity(free.len());
     let mut cvals = Vec::with_capacity(free.len());
     let mut h = vec![0.0; qf];
@@ -176,9 +185,6 @@ pub(super) fn project(
         xh.clear();
         for t in 0..qj {
             let v = &gj[t * s..(t + 1) * s];
-            for &e in &keep {
-                g.push((0..s).map(|r| uvec[(r, e)] * v[r]).sum::<f64>());
-            }
             if excess > 0 {
                 for (a, ha) in h.iter_mut().enumerate() {
                     *ha = crate::dense::dot(&gf[a * s..(a + 1) * s], v);

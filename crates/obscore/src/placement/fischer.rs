@@ -72,8 +72,10 @@ fn block_logdet(y: &[f64], d: usize, q: usize, gram: &mut [f64]) -> f64 {
             let a = crate::dense::dot(col(0), col(0)).max(BLOCK_PIVOT_MIN);
             let b = crate::dense::dot(col(0), col(1));
             let c = crate::dense::dot(col(1), col(1));
-            // det = a (c − b²/a): the second pivot of the Cholesky factor
-            a.ln() + (c - b * b / a).max(BLOCK_PIVOT_MIN).ln()
+            // det = a (c − b²/a), the second Cholesky pivot floored as in the general case
+            (a * (c - b * b / a).max(BLOCK_PIVOT_MIN))
+                .max(f64::MIN_POSITIVE)
+                .ln()
         }
         _ => {
             for a in 0..q {
@@ -411,7 +413,7 @@ impl Problem {
                     upper[i * d + k] = a[k * d + i];
                 }
             }
-            times_columns(&upper, d, &y, &mut yt);
+            times_columns(&upper, d, d, &y, &mut yt);
             let kt = konst - logdet_a;
             let (phit, alphat) = value(&yt, kt, &mut ct, &mut order, &mut pick_t);
             if phit < phi {

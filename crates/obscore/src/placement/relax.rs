@@ -10,11 +10,25 @@ use crate::dense::{cholesky_logdet, lower_inverse, times_columns, whitened_gram}
 
 /// Maximum of `sum_j c_j v_j` over `0 <= v <= 1`, `sum_j w_j v_j <= b` (fractional knapsack;
 /// `c >= 0`, `w > 0`). With unit weights and integer `b` this is the sum of the `b` largest `c`.
+/// `order` returns the candidates by decreasing ratio `c_j / w_j`; with unit weights only its
+/// first `ceil(b) + 1` entries are sorted (all a walk within the budget reads, even skipping
+/// one candidate).
 pub(super) fn knapsack_lp(c: &[f64], w: &[f64], unit: bool, b: f64, order: &mut Vec<usize>) -> f64 {
     order.clear();
     order.extend(0..c.len());
     if unit {
-        order.sort_unstable_by(|&x, &y| c[y].total_cmp(&c[x]).then(x.cmp(&y)));
+        let by = |x: &usize, y: &usize| c[*y].total_cmp(&c[*x]).then(x.cmp(y));
+        let head = if b.is_finite() && b >= 0.0 {
+            (b.ceil() as usize).saturating_add(1)
+        } else {
+            c.len()
+        };
+        if head < c.len() {
+            order.select_nth_unstable_by(head, by);
+            order[..head].sort_unstable_by(by);
+        } else {
+            order.sort_unstable_by(by);
+        }
     } else {
         order.sort_unstable_by(|&x, &y| (c[y] / w[y]).total_cmp(&(c[x] / w[x])).then(x.cmp(&y)));
     }
@@ -233,9 +247,9 @@ impl Problem {
             if par {
                 ycat.par_chunks_mut(SOLVE_COLUMNS * s)
                     .zip(gcat.par_chunks(SOLVE_COLUMNS * s))
-                    .for_each(|(dst, src)| times_columns(&linv, s, src, dst));
+                    .for_each(|(dst, src)| times_columns(&linv, s, s, src, dst));
             } else {
-                times_columns(&linv, s, &gcat, &mut ycat);
+                times_columns(&linv, s, s, &gcat, &mut ycat);
             }
             for t in 0..n {
                 let y = &ycat[goff[t]..goff[t + 1]];
