@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::bound;
+use super::bound::{self, NodeIters};
 use super::relax::knapsack_lp;
 use super::{HistoryEntry, Placement, Problem, Status, GAP_TOL};
 use crate::dense::cholesky_logdet;
@@ -32,6 +32,10 @@ pub struct BnbOptions {
     /// nodes, where it applies (no rank excess); 0: not used.
     pub root_fischer_iters: usize,
     pub fischer_iters: usize,
+    /// Ascent iterations of the relaxation at the nodes (other than the root) where the Fischer
+    /// bound applies: there the relaxation only supplies the descent's starting point and the
+    /// branching values, and the bound comes from the descent.
+    pub fischer_relax_iters: usize,
     /// A node is enumerated instead of bounded when enumerating its completions costs less
     /// than this many times one bound computation.
     pub enum_factor: f64,
@@ -65,6 +69,7 @@ impl BnbOptions {
             fixing: false,
             root_fischer_iters: 0,
             fischer_iters: 0,
+            fischer_relax_iters: 0,
             batch: 1,
             ..BnbOptions::default()
         }
@@ -81,7 +86,8 @@ impl Default for BnbOptions {
             root_iters: 400,
             node_iters: 40,
             root_fischer_iters: 300,
-            fischer_iters: 30,
+            fischer_iters: 20,
+            fischer_relax_iters: 3,
             enum_factor: 4.0,
             initial: None,
             ils_rounds: 100,
@@ -175,14 +181,7 @@ struct Child {
     depth: u32,
     warm: Vec<f32>,
     parent_bound: f64,
-    iters: Iters,
-}
-
-/// Iterations of a node's bound: the relaxation's ascent and the Fischer bound's descent.
-#[derive(Clone, Copy)]
-struct Iters {
-    relax: usize,
-    fischer: usize,
+    iters: NodeIters,
 }
 
 /// What evaluating one node produced.
@@ -249,7 +248,7 @@ impl Ctx<'_> {
         depth: u32,
         warm: &[f32],
         parent_bound: f64,
-        iters: Iters,
+        iters: NodeIters,
     ) -> Option<Node> {
         self.out.nodes += 1;
         let p = &self.p;
@@ -303,8 +302,8 @@ impl Ctx<'_> {
         let n = free.len();
         let qbar = (free.iter().map(|&i| p.ranks[i]).sum::<usize>() as f64 / n as f64).max(1.0);
         let sf = s as f64;
-        let bound_cost =
-            (iters.relax + iters.fischer) as f64 * (n as f64 * sf * sf * qbar + sf * sf * sf);
+        // (one relaxation's work: at Fischer nodes the descent replaces most of its ascent)
+        let bound_cost = iters.relax as f64 * (n as f64 * sf * sf * qbar + sf * sf * sf);
         let leaf_cost = sf * sf * sf / 3.0 + 2.0 * sf * sf;
         let cap = (self.opts.enum_factor * bound_cost / leaf_cost).min(1e12) as u64;
         let count = p.count_completions(&free, b, cap);
@@ -327,10 +326,9 @@ impl Ctx<'_> {
                 b,
                 rank_free,
                 &mut x,
-                iters.relax,
+                iters,
                 level,
                 self.opts.max_excess,
-                iters.fischer,
             )
         } else {
             let r = self
@@ -543,9 +541,10 @@ impl BranchAndBound {
         let k = bb.p.k;
         let root_x = vec![0.0f32; k];
         let excluded = vec![0u64; k.div_ceil(64)];
-        let iters = Iters {
+        let iters = NodeIters {
             relax: bb.opts.root_iters,
             fischer: bb.opts.root_fischer_iters,
+            relax_with_fischer: bb.opts.root_iters,
         };
         let root = Child {
             fixed: Vec::new(),
@@ -896,9 +895,10 @@ impl BranchAndBound {
                 j = i;
             }
         }
-        let iters = Iters {
+        let iters = NodeIters {
             relax: self.opts.node_iters,
             fischer: self.opts.fischer_iters,
+            relax_with_fischer: self.opts.fischer_relax_iters.min(self.opts.node_iters),
         };
         if j == usize::MAX {
             return vec![Child {

@@ -278,6 +278,36 @@ pub(super) struct NodeBound {
     pub projected: bool,
 }
 
+/// Iterations of a node's bound: the relaxation's ascent (`relax`, or `relax_with_fischer`
+/// where the Fischer bound applies and takes over the tightening) and the Fischer bound's
+/// descent (`fischer`; 0: the Fischer bound is not used).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct NodeIters {
+    pub relax: usize,
+    pub fischer: usize,
+    pub relax_with_fischer: usize,
+}
+
+impl NodeIters {
+    /// The same number of iterations everywhere (the tests' nodes).
+    #[cfg(test)]
+    pub fn all(iters: usize) -> NodeIters {
+        NodeIters {
+            relax: iters,
+            fischer: iters,
+            relax_with_fischer: iters,
+        }
+    }
+
+    fn relax_for(&self, fischer_applies: bool) -> usize {
+        if fischer_applies && self.fischer > 0 {
+            self.relax_with_fischer
+        } else {
+            self.relax
+        }
+    }
+}
+
 impl NodeBound {
     /// Keeps the Fischer bound `fb` (shifted by `shift`) when it is the smaller (with its
     /// linear form for the fixing); skipped when the node is already pruned.
@@ -310,14 +340,15 @@ impl Problem {
         b: f64,
         rank_free: f64,
         x: &mut [f64],
-        iters: usize,
+        iters: NodeIters,
         level: f64,
         max_excess: usize,
-        fischer_iters: usize,
     ) -> NodeBound {
         let proj = project(self, fixed, free, b, rank_free, max_excess);
         let Some(pr) = proj else {
-            let r = self.relax(base, fixed, free, b, x, iters, level);
+            // Nothing fixed and no rank to spare: the Fischer bound of the full problem.
+            let fischer = fixed.is_empty() && rank_free <= self.s as f64 + 1e-9;
+            let r = self.relax(base, fixed, free, b, x, iters.relax_for(fischer), level);
             let mut nb = NodeBound {
                 bound: r.bound,
                 pruned: r.pruned,
@@ -325,9 +356,8 @@ impl Problem {
                 lin: r.lin,
                 projected: false,
             };
-            // Nothing fixed and no rank to spare: the Fischer bound of the full problem.
-            if fixed.is_empty() && rank_free <= self.s as f64 + 1e-9 {
-                nb.tighten(self.fischer(free, b, x, fischer_iters, level), 0.0, level);
+            if fischer {
+                nb.tighten(self.fischer(free, b, x, iters.fischer, level), 0.0, level);
             }
             return nb;
         };
@@ -335,7 +365,10 @@ impl Problem {
         let shift = pr.logdet_fixed + pr.excess_term;
         let zeros = vec![0.0; d * d];
         let idx: Vec<usize> = (0..free.len()).collect();
-        let r = pr.sub.relax(&zeros, &[], &idx, b, x, iters, level - shift);
+        let iters_relax = iters.relax_for(pr.excess == 0);
+        let r = pr
+            .sub
+            .relax(&zeros, &[], &idx, b, x, iters_relax, level - shift);
         let bp = r.bound + shift;
         if r.pruned || pr.excess == 0 {
             let mut nb = NodeBound {
@@ -347,7 +380,7 @@ impl Problem {
             };
             if !r.pruned {
                 // No rank excess: the Fischer bound of the projected problem.
-                let fb = pr.sub.fischer(&idx, b, x, fischer_iters, level - shift);
+                let fb = pr.sub.fischer(&idx, b, x, iters.fischer, level - shift);
                 nb.tighten(fb, shift, level);
             }
             return nb;

@@ -352,10 +352,9 @@ fn check_node_bounds(p: &Problem, seed: u64, nodes: usize) -> (usize, usize, f64
                 b,
                 rank_free,
                 &mut x,
-                iters,
+                bound::NodeIters::all(iters),
                 f64::NEG_INFINITY,
                 2,
-                iters,
             );
             assert!(
                 nb.bound >= truth - 1e-8 * truth.abs().max(1.0),
@@ -483,10 +482,9 @@ fn placement_fixing_never_removes_a_good_completion() {
                         b,
                         rank_free,
                         &mut x,
-                        iters,
+                        bound::NodeIters::all(iters),
                         f64::NEG_INFINITY,
                         2,
-                        iters,
                     );
                     for slack in [1e-9, 0.3, 1.0] {
                         let level = truth - slack;
@@ -555,7 +553,7 @@ fn placement_branch_and_bound_equals_exhaustive_with_rank_excess_and_weights() {
 }
 
 /// Probe of a larger search: `PROBE="k s r seconds node_iters [max_excess max_nodes
-/// fischer_iters root_fischer_iters]" cargo test --release -p obscore placement_probe_large --
+/// fischer_iters root_fischer_iters fischer_relax_iters]" cargo test --release -p obscore placement_probe_large --
 /// --ignored --nocapture`.
 #[test]
 #[ignore]
@@ -577,8 +575,9 @@ fn placement_probe_large() {
                 node_iters: v[4] as usize,
                 max_excess: v.get(5).map_or(bound::MAX_EXCESS, |&m| m as usize),
                 max_nodes: v.get(6).map_or(u64::MAX, |&m| m as u64),
-                fischer_iters: v.get(7).map_or(30, |&m| m as usize),
+                fischer_iters: v.get(7).map_or(20, |&m| m as usize),
                 root_fischer_iters: v.get(8).map_or(300, |&m| m as usize),
+                fischer_relax_iters: v.get(9).map_or(3, |&m| m as usize),
                 ..BnbOptions::default()
             })
             .unwrap();
