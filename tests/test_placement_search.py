@@ -31,7 +31,7 @@ def brute(w: np.ndarray, r: int) -> float:
     return best
 
 
-@pytest.mark.parametrize(("k", "s", "r"), [(14, 6, 3), (14, 5, 3), (13, 7, 4)])
+@pytest.mark.parametrize(("k", "s", "r"), [(14, 6, 3), (14, 5, 3), (13, 7, 4), (18, 8, 4)])
 def test_strengthened_and_plain_search_agree_with_brute_force(k, s, r):
     w = gramians(k, s, 2, k + s + r)
     want = brute(w, r)
@@ -44,6 +44,16 @@ def test_strengthened_and_plain_search_agree_with_brute_force(k, s, r):
         assert res["status"] == "optimal"
         assert res["cost"] == pytest.approx(want, abs=1e-8)
         assert res["lower_bound"] <= res["cost"] + 1e-12
+
+
+def test_square_rank_one_search_against_brute_force():
+    # r * rank = s with rank-1 Gramians: every node without rank excess takes the Fischer
+    # bound (the largest-simplex case, det W_T = det(G_T)^2).
+    for seed in range(3):
+        w = gramians(16, 5, 1, 40 + seed)
+        res = place_sensors(w, 5)
+        assert res.status == "optimal"
+        assert res.cost == pytest.approx(brute(w, 5), abs=1e-8)
 
 
 def test_plain_search_pickles_with_its_option():

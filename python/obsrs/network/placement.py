@@ -560,8 +560,12 @@ def place_sensors(
           the node's continuous relaxation) and, where the completions have little rank to
           spare (``r * rank W_i`` close to ``s``), the projected bound: ``log det G_F^T G_F``
           of the fixed sensors plus the concavity bound of the placement problem projected
-          onto the complement of their range (plus an excess term when the ranks exceed it).
-          Variable fixing from the bounds' traces, an incumbent from greedy, swaps, randomised
+          onto the complement of their range (plus an excess term when the ranks exceed it);
+          where every completion exactly fills that complement (``r * rank W_i = s``), the
+          scaled Fischer bound: ``log det W_T <= sum_{j in T} log det(G_j^T L G_j) - log det L``
+          for every ``L`` positive definite (Fischer's inequality on the square factor of
+          ``W_T``), lowered by descent in ``L`` from the relaxation's ``M0^-1``, where it is
+          already below the concavity bound. Variable fixing from the bounds' linear forms, an incumbent from greedy, swaps, randomised
           roundings of the root relaxation and node roundings; small subtrees are enumerated;
           batches of open nodes are evaluated in parallel (results independent of the number
           of threads). Certifies the optimum.

@@ -423,7 +423,11 @@ impl Ctx<'_> {
 /// `max log det M(x)`, `0 <= x <= 1`, `sum w x <= b`, warm-started from the parent's solution.
 /// The bound is valid for every iterate (it only needs `M0` positive definite), so stopping
 /// the ascent early (after `node_iters` iterations, or as soon as the bound falls below the
-/// incumbent) costs tightness, never validity. Then variable fixing from the bound's traces
+/// incumbent) costs tightness, never validity. Where the completions have no rank to spare
+/// (nothing fixed and every completion of rank at most `s`, or a projected node without
+/// excess), the Fischer bound of [`super::fischer`] follows: `fischer_iters` descent steps from
+/// the relaxation's `M0` (whose ascent is then cut to `fischer_relax_iters` steps), the
+/// smaller bound kept. Then variable fixing from the bound's linear form
 /// ([`super::bound::fixings`]): candidates that cannot reach the incumbent are excluded, ones
 /// every good completion needs are fixed in (and the node is bounded again). Other closures:
 /// a rank count (`rank W_F + max rank of a completion < s`), a singular `W_F + W_C` (every

@@ -4,9 +4,9 @@
 //! `b`; its completions are `W_F + W_T` with `T ⊆ C` within `b`. Every bound here is an upper
 //! bound on `log det(W_F + W_T)` over all completions (scaled units), computed from a positive
 //! definite linearisation point `M0` and the quantities of [`Linearisation`]. A bound is valid
-//! for every such `M0`; the node relaxation ([`super::relax`]) only chooses a good one. A
-//! stronger bound is added as another function of a [`Linearisation`] (with more fields if it
-//! needs them) and called where [`concavity`] is.
+//! for every such `M0`; the node relaxation ([`super::relax`]) only chooses a good one. Where
+//! the completions have no rank to spare, [`Problem::node_bound`] also takes the Fischer bound
+//! of [`super::fischer`] (started at the relaxation's `M0`) when it is smaller.
 
 use faer::{Mat, Side};
 

@@ -307,9 +307,8 @@ impl Problem {
         };
         let mut konst = logdet_m0;
         let (mut phi, mut alpha) = value(&y, konst, &mut c, &mut order, &mut pick);
-        let mut best = (phi, konst, alpha, c.clone());
-        let finish = |best: (f64, f64, f64, Vec<f64>), pruned: bool| {
-            let (bound, konst, alpha, c) = best;
+        // only decreasing steps are kept: the current point is the best one
+        let finish = |bound: f64, konst: f64, alpha: f64, c: &[f64], pruned: bool| {
             if bound == f64::NEG_INFINITY {
                 return FischerBound {
                     bound,
@@ -331,7 +330,7 @@ impl Problem {
             }
         };
         if phi < level {
-            return Some(finish(best, true));
+            return Some(finish(phi, konst, alpha, &c, true));
         }
         let mut h = vec![0.0; d * d];
         let mut a = vec![0.0; d * d];
@@ -423,11 +422,8 @@ impl Problem {
                 konst = kt;
                 phi = phit;
                 alpha = alphat;
-                if phi < best.0 {
-                    best = (phi, konst, alpha, c.clone());
-                }
                 if phi < level {
-                    return Some(finish(best, true));
+                    return Some(finish(phi, konst, alpha, &c, true));
                 }
                 eta *= 1.5;
                 fresh = true;
@@ -438,7 +434,6 @@ impl Problem {
                 }
             }
         }
-        let _ = alpha;
-        Some(finish(best, false))
+        Some(finish(phi, konst, alpha, &c, false))
     }
 }
