@@ -565,8 +565,9 @@ def place_sensors(
           scaled Fischer bound: ``log det W_T <= sum_{j in T} log det(G_j^T L G_j) - log det L``
           for every ``L`` positive definite (Fischer's inequality on the square factor of
           ``W_T``), lowered by descent in ``L`` from the relaxation's ``M0^-1``, where it is
-          already below the concavity bound. Variable fixing from the bounds' linear forms, an incumbent from greedy, swaps, randomised
-          roundings of the root relaxation and node roundings; small subtrees are enumerated;
+          already below the concavity bound. Variable fixing from the bounds' linear forms,
+          an incumbent from greedy, swaps, randomised roundings of the root relaxation and
+          node roundings; small subtrees are enumerated;
           batches of open nodes are evaluated in parallel (results independent of the number
           of threads). Certifies the optimum.
         - ``"outer-approximation"``: Algorithm 2 of the dissertation, MILP masters (6.12)
