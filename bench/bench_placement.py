@@ -6,10 +6,12 @@ Families (W_i = G_i G_i^T, G_i s x 2 standard normal):
   B: K = 200, s = 20, r = 10: incumbent and certified gap after a time budget (default 60 s).
   I: K = 100, s = 15, r = 8 (rank excess 1): certified within the budget?
 
-"branch-and-bound" is the default search (projected bound, fixing, parallel batches,
-roundings); "B&B plain" is the search before them (concavity bound only, sequential:
+"branch-and-bound" is the default search (projected and Fischer bounds, fixing, parallel
+batches, roundings); "B&B plain" is the search before them (concavity bound only, sequential:
 ``PlacementBnb(strengthened=False)``), run in the same process as the baseline; the gap over
-time of both is printed from their histories. Report the machine load (printed) with the ratios.
+time of both is printed from their histories. The plain search shares the relaxation's kernels
+(blocked whitening, exact projection), so it is faster than the search the issue measured.
+Report the machine load (printed) with the ratios.
 
 Run: python bench/bench_placement.py [--budget 60] [--seeds 3] [--oa-time 60] [--skip-oa]
      [--families ABI]
