@@ -174,6 +174,16 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// triangle is read, `L` is written there). Returns `log det a`, or `None` when a pivot is not
 /// above `tol` (the matrix is treated as singular) or not finite.
 pub fn cholesky_logdet(a: &mut [f64], s: usize, tol: f64) -> Option<f64> {
+    cholesky::<true>(a, s, tol)
+}
+
+/// The factorisation of [`cholesky_logdet`] without the determinant (no logarithms; the same
+/// factor bit for bit): `false` when a pivot is not above `tol` or not finite.
+pub fn cholesky_in_place(a: &mut [f64], s: usize, tol: f64) -> bool {
+    cholesky::<false>(a, s, tol).is_some()
+}
+
+fn cholesky<const LOGDET: bool>(a: &mut [f64], s: usize, tol: f64) -> Option<f64> {
     let mut logdet = 0.0;
     for i in 0..s {
         let (lo, hi) = a.split_at_mut(i * s);
@@ -189,7 +199,9 @@ pub fn cholesky_logdet(a: &mut [f64], s: usize, tol: f64) -> Option<f64> {
         }
         let l = d.sqrt();
         ri[i] = l;
-        logdet += l.ln();
+        if LOGDET {
+            logdet += l.ln();
+        }
     }
     Some(2.0 * logdet)
 }

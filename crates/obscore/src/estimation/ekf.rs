@@ -191,6 +191,7 @@ impl Filter for Ekf<'_> {
             self.lane_model(),
             input,
             &mut sm,
+            &mut Vec::new(),
             lanes,
             t0,
             t1,

@@ -99,7 +99,7 @@ pub use ukf::{ukf, SigmaPoints, Ukf, UkfParams};
 
 use rayon::prelude::*;
 
-use crate::dense::{cholesky_logdet, forward_solve};
+use crate::dense::{cholesky_in_place, cholesky_logdet, forward_solve};
 use crate::dynamics::Dynamics;
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::input::Input;
@@ -463,7 +463,7 @@ fn min_eigen_hint(a: &[f64], s: usize) -> String {
 /// false when `a` is not positive definite.
 fn cholesky_lower(a: &[f64], s: usize, l: &mut [f64]) -> bool {
     l[..s * s].copy_from_slice(&a[..s * s]);
-    if cholesky_logdet(l, s, 0.0).is_none() {
+    if !cholesky_in_place(l, s, 0.0) {
         return false;
     }
     for i in 0..s {
@@ -580,20 +580,24 @@ impl Observer for EndStates<'_> {
 }
 
 /// Integrates the state-major batch `x` (n × lanes) from `t0` to `t1` in place (one interval
-/// of the batched integrator; with RK4, `substeps` steps).
+/// of the batched integrator; with RK4, `substeps` steps). `start` is scratch for the initial
+/// states (kept by callers that propagate at every step).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn propagate(
     model: &dyn Dynamics,
     input: &mut Input<'_>,
     x: &mut [f64],
+    start: &mut Vec<f64>,
     lanes: usize,
     t0: f64,
     t1: f64,
     method: &Method,
 ) -> Result<()> {
     let grid = Grid::from_times(vec![t0, t1])?;
-    let start = x.to_vec();
+    start.clear();
+    start.extend_from_slice(x);
     let mut obs = EndStates { out: x };
-    integrate(model, input, &start, lanes, &grid, method, &mut obs)
+    integrate(model, input, start, lanes, &grid, method, &mut obs)
 }
 
 /// u(t) for every lane of the state-major batch `x` (n × lanes): the callback's value for a

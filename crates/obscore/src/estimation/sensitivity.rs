@@ -179,6 +179,7 @@ pub fn step_linearization(
         c: Vec::with_capacity(nt * p * n),
     };
     let mut x = x0.to_vec();
+    let mut start = Vec::new();
     for k in 0..nt {
         let z = perturbed(&x, eps);
         let y = outputs(model, input, times[k], &z, lanes)?;
@@ -188,7 +189,16 @@ pub fn step_linearization(
             break;
         }
         let mut zt = z;
-        propagate(model, input, &mut zt, lanes, times[k], times[k + 1], method)?;
+        propagate(
+            model,
+            input,
+            &mut zt,
+            &mut start,
+            lanes,
+            times[k],
+            times[k + 1],
+            method,
+        )?;
         let mut next = Vec::with_capacity(n);
         central(&zt, n, n, eps, &mut next, &mut out.phi);
         x = next;

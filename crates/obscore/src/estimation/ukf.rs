@@ -183,6 +183,11 @@ pub struct Ukf<'m> {
     st: FilterState,
     /// sigma points, lane-major (runs · (2n + 1)) × n
     sig: Vec<f64>,
+    /// the batch's buffers, reused at every step (state-major sigma points, the start of a
+    /// propagation, lane-major outputs)
+    sm: Vec<f64>,
+    start: Vec<f64>,
+    zl: Vec<f64>,
 }
 
 impl<'m> Ukf<'m> {
@@ -209,6 +214,9 @@ impl<'m> Ukf<'m> {
         Ok(Ukf {
             model,
             sig: vec![0.0; lanes * n],
+            sm: vec![0.0; lanes * n],
+            start: Vec::new(),
+            zl: vec![0.0; lanes * p],
             points,
             noise: noise.clone(),
             method: method.clone(),
@@ -255,18 +263,19 @@ impl Filter for Ukf<'_> {
         self.draw()?;
         let (n, k) = (self.points.n, self.points.count());
         let lanes = self.st.runs * k;
-        let mut sm = lanes::to_state_major(&self.sig, lanes, n);
+        lanes::to_state_major_into(&self.sig, lanes, n, &mut self.sm);
         propagate(
             self.model,
             input,
-            &mut sm,
+            &mut self.sm,
+            &mut self.start,
             lanes,
             self.st.t,
             t1,
             &self.method,
         )
         .map_err(|e| relabel(e, k, "UKF", "sigma point"))?;
-        lanes::to_lane_major_into(&sm, lanes, n, &mut self.sig);
+        lanes::to_lane_major_into(&self.sm, lanes, n, &mut self.sig);
         let points = &self.points;
         let q = self.noise.q.as_deref();
         self.st
@@ -296,10 +305,11 @@ impl Filter for Ukf<'_> {
         crate::error::check_finite("y", y)?;
         self.draw()?;
         let lanes = self.st.runs * k;
-        let sm = lanes::to_state_major(&self.sig, lanes, n);
-        let zs = outputs(self.model, input, self.st.t, &sm, lanes)
+        lanes::to_state_major_into(&self.sig, lanes, n, &mut self.sm);
+        let zs = outputs(self.model, input, self.st.t, &self.sm, lanes)
             .map_err(|e| relabel(e, k, "UKF", "sigma point"))?;
-        let z = lanes::to_lane_major(&zs, lanes, p);
+        lanes::to_lane_major_into(&zs, lanes, p, &mut self.zl);
+        let z = &self.zl;
         let (points, r, t) = (&self.points, &self.noise.r, self.st.t);
         let st = &mut self.st;
         let results: Vec<Result<()>> =

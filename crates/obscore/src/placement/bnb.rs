@@ -294,7 +294,7 @@ impl Ctx<'_> {
                 *x += w;
             }
         }
-        if cholesky_logdet(&mut l, s, p.singular_tol).is_none() {
+        if !crate::dense::cholesky_in_place(&mut l, s, p.singular_tol) {
             self.close(f64::NEG_INFINITY);
             return None;
         }

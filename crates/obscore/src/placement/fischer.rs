@@ -46,7 +46,9 @@
 
 use super::relax::knapsack_lp;
 use super::{Problem, RELAX_PIVOT_MIN};
-use crate::dense::{cholesky_logdet, forward_solve, forward_solve_columns, times_columns};
+use crate::dense::{
+    cholesky_in_place, cholesky_logdet, forward_solve, forward_solve_columns, times_columns,
+};
 
 /// A Fischer bound (scaled `log det`) and its linear form for [`super::bound::fixings`]:
 /// `bound = lin_const + knapsack(lin)`, and `lin_const + Σ_{j ∈ T} lin_j` bounds every single
@@ -367,7 +369,7 @@ impl Problem {
                             gh[r * q + p] = g;
                         }
                     }
-                    if cholesky_logdet(&mut gh[..q * q], q, 0.0).is_none() {
+                    if !cholesky_in_place(&mut gh[..q * q], q, 0.0) {
                         continue;
                     }
                     // rows of Q: R z = (row r of Y_j)
