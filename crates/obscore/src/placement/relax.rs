@@ -123,9 +123,120 @@ pub(super) fn scaled_projection(
     }
 }
 
-/// Columns whitened together by one blocked triangular solve in [`Problem::relax`] (a constant:
-/// the blocks, not the threads, decide the arithmetic).
+/// Columns whitened together by one product `L⁻¹ G` in [`Problem::relax`] when its work is
+/// split over threads (a constant: the blocks, not the threads, decide the arithmetic).
 const SOLVE_COLUMNS: usize = 256;
+
+/// Largest number of factor values [`Problem::relax`] gathers to whiten all free candidates by
+/// one product (8 MB per node evaluated at a time); larger problems whiten per candidate.
+pub(super) const GATHER_MAX: usize = 1 << 20;
+
+/// The whitened factors `L⁻¹ G_j` of a node's free candidates at each relaxation iterate:
+/// gathered once and whitened together by one product per iterate (split over threads in
+/// blocks of a fixed number of columns, so that the result does not depend on the threads), or,
+/// beyond `gather_max` values, one candidate at a time.
+pub(super) struct Whitening {
+    gathered: bool,
+    goff: Vec<usize>,
+    gcat: Vec<f64>,
+    ycat: Vec<f64>,
+    linv: Vec<f64>,
+}
+
+impl Whitening {
+    pub(super) fn new(p: &Problem, free: &[usize], gather_max: usize) -> Whitening {
+        let s = p.s;
+        let total: usize = free.iter().map(|&i| p.ranks[i] * s).sum();
+        let gathered = total <= gather_max;
+        let (mut goff, mut gcat) = (Vec::new(), Vec::new());
+        if gathered {
+            goff.reserve(free.len() + 1);
+            gcat.reserve(total);
+            goff.push(0);
+            for &i in free {
+                gcat.extend_from_slice(p.factor(i));
+                goff.push(gcat.len());
+            }
+        }
+        Whitening {
+            gathered,
+            goff,
+            ycat: vec![0.0; gcat.len()],
+            gcat,
+            linv: vec![0.0; if gathered { s * s } else { 0 }],
+        }
+    }
+
+    /// `g_t = tr(M⁻¹ W_j)` and `h_t = tr((M⁻¹ W_j)²)` of the free candidates `j = free[t]`, with
+    /// `L` the Cholesky factor of `M`.
+    pub(super) fn traces(
+        &mut self,
+        p: &Problem,
+        l: &[f64],
+        free: &[usize],
+        par: bool,
+        g: &mut [f64],
+        h: &mut [f64],
+    ) {
+        let s = p.s;
+        if self.gathered {
+            lower_inverse(l, s, &mut self.linv);
+            let linv = &self.linv;
+            if par {
+                self.ycat
+                    .par_chunks_mut(SOLVE_COLUMNS * s)
+                    .zip(self.gcat.par_chunks(SOLVE_COLUMNS * s))
+                    .for_each(|(dst, src)| times_columns(linv, s, s, src, dst));
+            } else {
+                times_columns(linv, s, s, &self.gcat, &mut self.ycat);
+            }
+            for t in 0..free.len() {
+                (g[t], h[t]) = trace_and_frobenius(&self.ycat[self.goff[t]..self.goff[t + 1]], s);
+            }
+            return;
+        }
+        let q = p.max_rank().max(1);
+        let one = |yb: &mut Vec<f64>, &i: &usize| {
+            let y = &mut yb[..p.ranks[i] * s];
+            y.copy_from_slice(p.factor(i));
+            for col in y.chunks_exact_mut(s) {
+                crate::dense::forward_solve(l, s, col);
+            }
+            trace_and_frobenius(y, s)
+        };
+        let gh: Vec<(f64, f64)> = if par {
+            free.par_iter()
+                .with_min_len(8)
+                .map_init(|| vec![0.0; q * s], one)
+                .collect()
+        } else {
+            let mut yb = vec![0.0; q * s];
+            free.iter().map(|i| one(&mut yb, i)).collect()
+        };
+        for (t, (a, c)) in gh.into_iter().enumerate() {
+            g[t] = a;
+            h[t] = c;
+        }
+    }
+}
+
+/// `(tr(YᵀY), ‖YᵀY‖²_F)` for `Y` given as columns of length `s`: `tr(M⁻¹ W_j)` and
+/// `tr((M⁻¹ W_j)²)` for the whitened factor `Y = L⁻¹ G_j`.
+fn trace_and_frobenius(y: &[f64], s: usize) -> (f64, f64) {
+    let q = y.len() / s;
+    let (mut tr, mut fro) = (0.0, 0.0);
+    for a in 0..q {
+        let ya = &y[a * s..(a + 1) * s];
+        let aa = crate::dense::dot(ya, ya);
+        tr += aa;
+        fro += aa * aa;
+        for c in 0..a {
+            let ac = crate::dense::dot(ya, &y[c * s..(c + 1) * s]);
+            fro += 2.0 * ac * ac;
+        }
+    }
+    (tr, fro)
+}
 
 /// Result of one node relaxation.
 pub(super) struct Relaxed {
@@ -229,45 +340,10 @@ impl Problem {
         let mut lin_const = f64::INFINITY;
         let mut best_lin: Vec<f64> = Vec::new();
         let par = n * ss * q >= PAR_MIN_WORK;
-        // the free candidates' factors, concatenated (candidate t at goff[t]..goff[t + 1])
-        let mut goff = Vec::with_capacity(n + 1);
-        let mut gcat = Vec::new();
-        goff.push(0);
-        for &i in free {
-            gcat.extend_from_slice(p.factor(i));
-            goff.push(gcat.len());
-        }
-        let mut ycat = vec![0.0; gcat.len()];
-        let mut linv = vec![0.0; ss];
+        let mut white = Whitening::new(p, free, GATHER_MAX);
         for _it in 0..iters.max(1) {
-            // Gradient and Hessian diagonal: g_j = tr(M^-1 W_j), h_j = tr((M^-1 W_j)^2), from
-            // the whitened factors L⁻¹ G_j (all free candidates solved together, in blocks of
-            // a fixed number of columns so that the result does not depend on the threads).
-            lower_inverse(&l, s, &mut linv);
-            if par {
-                ycat.par_chunks_mut(SOLVE_COLUMNS * s)
-                    .zip(gcat.par_chunks(SOLVE_COLUMNS * s))
-                    .for_each(|(dst, src)| times_columns(&linv, s, s, src, dst));
-            } else {
-                times_columns(&linv, s, s, &gcat, &mut ycat);
-            }
-            for t in 0..n {
-                let y = &ycat[goff[t]..goff[t + 1]];
-                let qi = (goff[t + 1] - goff[t]) / s;
-                let (mut tr, mut fro) = (0.0, 0.0);
-                for a in 0..qi {
-                    let ya = &y[a * s..(a + 1) * s];
-                    let aa = crate::dense::dot(ya, ya);
-                    tr += aa;
-                    fro += aa * aa;
-                    for c in 0..a {
-                        let ac = crate::dense::dot(ya, &y[c * s..(c + 1) * s]);
-                        fro += 2.0 * ac * ac;
-                    }
-                }
-                g[t] = tr;
-                h[t] = fro;
-            }
+            // Gradient and Hessian diagonal: g_j = tr(M^-1 W_j), h_j = tr((M^-1 W_j)^2).
+            white.traces(p, &l, free, par, &mut g, &mut h);
             let mut tr_fixed = 0.0;
             for &i in fixed {
                 let qi = p.ranks[i];

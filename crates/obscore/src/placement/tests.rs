@@ -869,3 +869,77 @@ fn placement_scaled_projection_against_bisection() {
         }
     }
 }
+
+#[test]
+fn placement_whitening_gathered_and_per_candidate_agree() {
+    // The relaxation's traces tr(M⁻¹ W_j), tr((M⁻¹ W_j)²): one product over the gathered
+    // factors (serial and in blocks) against the per-candidate solves, and against the
+    // definition with an explicit inverse.
+    let (k, s) = (600, 7);
+    let g = mixed_gramians(k, s, &[1, 2, 3], 77);
+    let p = problem(&g, k, s, 3.0);
+    let free: Vec<usize> = (0..k).filter(|i| i % 5 != 0).collect();
+    let mut m = vec![0.0; s * s];
+    for &i in &free {
+        for (a, w) in m.iter_mut().zip(p.wmat(i)) {
+            *a += 0.01 * w;
+        }
+    }
+    let mut l = m.clone();
+    cholesky_logdet(&mut l, s, 0.0).unwrap();
+    let n = free.len();
+    let run = |gather_max: usize, par: bool| {
+        let (mut gv, mut hv) = (vec![0.0; n], vec![0.0; n]);
+        let mut w = relax::Whitening::new(&p, &free, gather_max);
+        w.traces(&p, &l, &free, par, &mut gv, &mut hv);
+        (gv, hv)
+    };
+    let (g0, h0) = run(0, false);
+    // M⁻¹ by solving with the factor, then the traces by their definition
+    let mut minv = vec![0.0; s * s];
+    for c in 0..s {
+        let mut e = vec![0.0; s];
+        e[c] = 1.0;
+        crate::dense::forward_solve(&l, s, &mut e);
+        for r in (0..s).rev() {
+            let v = e[r] - (r + 1..s).map(|t| l[t * s + r] * e[t]).sum::<f64>();
+            e[r] = v / l[r * s + r];
+        }
+        for r in 0..s {
+            minv[r * s + c] = e[r];
+        }
+    }
+    for (t, &i) in free.iter().enumerate() {
+        let w = p.wmat(i);
+        let mut a = vec![0.0; s * s]; // M⁻¹ W
+        for r in 0..s {
+            for c in 0..s {
+                a[r * s + c] = (0..s).map(|q| minv[r * s + q] * w[q * s + c]).sum();
+            }
+        }
+        let tr: f64 = (0..s).map(|r| a[r * s + r]).sum();
+        let tr2: f64 = (0..s)
+            .flat_map(|r| (0..s).map(move |c| (r, c)))
+            .map(|(r, c)| a[r * s + c] * a[c * s + r])
+            .sum();
+        assert!(
+            (g0[t] - tr).abs() <= 1e-9 * (1.0 + tr.abs()),
+            "trace of {i}"
+        );
+        assert!(
+            (h0[t] - tr2).abs() <= 1e-9 * (1.0 + tr2.abs()),
+            "squared trace of {i}"
+        );
+    }
+    for (gather_max, par) in [
+        (0, true),
+        (relax::GATHER_MAX, false),
+        (relax::GATHER_MAX, true),
+    ] {
+        let (g1, h1) = run(gather_max, par);
+        for t in 0..n {
+            assert!((g1[t] - g0[t]).abs() <= 1e-12 * (1.0 + g0[t].abs()));
+            assert!((h1[t] - h0[t]).abs() <= 1e-12 * (1.0 + h0[t].abs()));
+        }
+    }
+}
