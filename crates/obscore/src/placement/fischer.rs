@@ -64,21 +64,25 @@ pub(super) struct FischerBound {
 /// block is numerically singular and its `c_j` is about `log 1e-300`).
 const BLOCK_PIVOT_MIN: f64 = 1e-300;
 
+/// `det(Yᵀ Y)` for `Y` of `q <= 2` columns of length `d`, floored as in [`block_logdet`] (its
+/// logarithm is that function's value).
+fn block_det(y: &[f64], d: usize, q: usize) -> f64 {
+    let col = |a: usize| &y[a * d..(a + 1) * d];
+    let a = crate::dense::dot(col(0), col(0)).max(BLOCK_PIVOT_MIN);
+    if q == 1 {
+        return a;
+    }
+    let b = crate::dense::dot(col(0), col(1));
+    let c = crate::dense::dot(col(1), col(1));
+    (a * (c - b * b / a).max(BLOCK_PIVOT_MIN)).max(f64::MIN_POSITIVE)
+}
+
 /// `log det(Yᵀ Y)` for `Y` of `q` columns of length `d` (closed form for `q <= 2`), never
 /// below `log BLOCK_PIVOT_MIN` per column.
 fn block_logdet(y: &[f64], d: usize, q: usize, gram: &mut [f64]) -> f64 {
     let col = |a: usize| &y[a * d..(a + 1) * d];
     match q {
-        1 => crate::dense::dot(col(0), col(0)).max(BLOCK_PIVOT_MIN).ln(),
-        2 => {
-            let a = crate::dense::dot(col(0), col(0)).max(BLOCK_PIVOT_MIN);
-            let b = crate::dense::dot(col(0), col(1));
-            let c = crate::dense::dot(col(1), col(1));
-            // det = a (c − b²/a), the second Cholesky pivot floored as in the general case
-            (a * (c - b * b / a).max(BLOCK_PIVOT_MIN))
-                .max(f64::MIN_POSITIVE)
-                .ln()
-        }
+        1 | 2 => block_det(y, d, q).ln(),
         _ => {
             for a in 0..q {
                 for b in 0..=a {
@@ -294,6 +298,10 @@ impl Problem {
         let mut c = vec![0.0; n];
         let mut order = Vec::new();
         let mut pick = Vec::new();
+        // Equal ranks ≤ 2 and unit weights: every full-rank completion has m = d / ρ members,
+        // and during the descent the top m are chosen by their determinants (log is monotone):
+        // `c` then holds det(Y_jᵀ Y_j), and only the m chosen take a logarithm until the end.
+        let fast = unit && n > 0 && rho[0] <= 2 && rho.iter().all(|&q| q == rho[0]);
         // the bound at the current Y and constant −log det Λ
         let mut value = |y: &[f64],
                          konst: f64,
@@ -301,15 +309,49 @@ impl Problem {
                          order: &mut Vec<usize>,
                          pick: &mut Vec<f64>|
          -> (f64, f64) {
-            for j in 0..n {
-                c[j] = block_logdet(&y[off[j]..off[j + 1]], d, rho[j], &mut gram);
+            if !fast {
+                for j in 0..n {
+                    c[j] = block_logdet(&y[off[j]..off[j + 1]], d, rho[j], &mut gram);
+                }
+                let (v, alpha) = exact_rank_knapsack(c, &rho, &wts, unit, b, d, order, pick);
+                return (konst + v, alpha);
             }
-            let (v, alpha) = exact_rank_knapsack(c, &rho, &wts, unit, b, d, order, pick);
-            (konst + v, alpha)
+            for j in 0..n {
+                c[j] = block_det(&y[off[j]..off[j + 1]], d, rho[0]);
+            }
+            pick.clear();
+            pick.resize(n, 0.0);
+            let m = d / rho[0];
+            if rho[0] == 0 || m * rho[0] != d || m > n || m as f64 > b + 1e-9 {
+                return (f64::NEG_INFINITY, 0.0);
+            }
+            order.clear();
+            order.extend(0..n);
+            if m < n {
+                order.select_nth_unstable_by(m, |x, z| c[*z].total_cmp(&c[*x]).then(x.cmp(z)));
+            }
+            let mut sum = 0.0;
+            for &j in &order[..m] {
+                sum += c[j].ln();
+                pick[j] = 1.0;
+            }
+            (konst + sum, f64::NAN)
         };
         let mut konst = logdet_m0;
         let (mut phi, mut alpha) = value(&y, konst, &mut c, &mut order, &mut pick);
         // only decreasing steps are kept: the current point is the best one
+        let settle = |bound: f64, konst: f64, alpha: f64, c: &mut [f64], order: &mut Vec<usize>| {
+            // the logarithms of the determinants and the bound from them (the fast path)
+            if !fast || bound == f64::NEG_INFINITY {
+                return (bound, alpha);
+            }
+            for v in c.iter_mut() {
+                *v = v.ln();
+            }
+            let mut pick = Vec::new();
+            let (v, alpha) = exact_rank_knapsack(c, &rho, &wts, unit, b, d, order, &mut pick);
+            (konst + v, alpha)
+        };
         let finish = |bound: f64, konst: f64, alpha: f64, c: &[f64], pruned: bool| {
             if bound == f64::NEG_INFINITY {
                 return FischerBound {
@@ -332,7 +374,8 @@ impl Problem {
             }
         };
         if phi < level {
-            return Some(finish(phi, konst, alpha, &c, true));
+            let (bound, alpha) = settle(phi, konst, alpha, &mut c, &mut order);
+            return Some(finish(bound, konst, alpha, &c, true));
         }
         let mut h = vec![0.0; d * d];
         let mut a = vec![0.0; d * d];
@@ -425,7 +468,8 @@ impl Problem {
                 phi = phit;
                 alpha = alphat;
                 if phi < level {
-                    return Some(finish(phi, konst, alpha, &c, true));
+                    let (bound, alpha) = settle(phi, konst, alpha, &mut c, &mut order);
+                    return Some(finish(bound, konst, alpha, &c, bound < level));
                 }
                 eta *= 1.5;
                 fresh = true;
@@ -436,6 +480,7 @@ impl Problem {
                 }
             }
         }
-        Some(finish(phi, konst, alpha, &c, false))
+        let (bound, alpha) = settle(phi, konst, alpha, &mut c, &mut order);
+        Some(finish(bound, konst, alpha, &c, bound < level))
     }
 }
