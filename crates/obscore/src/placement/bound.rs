@@ -347,7 +347,8 @@ impl Problem {
         let proj = project(self, fixed, free, b, rank_free, max_excess);
         let Some(pr) = proj else {
             // Nothing fixed and no rank to spare: the Fischer bound of the full problem.
-            let fischer = fixed.is_empty() && rank_free <= self.s as f64 + 1e-9;
+            let fischer =
+                iters.fischer > 0 && fixed.is_empty() && rank_free <= self.s as f64 + 1e-9;
             let r = self.relax(base, fixed, free, b, x, iters.relax_for(fischer), level);
             let mut nb = NodeBound {
                 bound: r.bound,
@@ -378,7 +379,7 @@ impl Problem {
                 lin: r.lin,
                 projected: true,
             };
-            if !r.pruned {
+            if !r.pruned && pr.excess == 0 && iters.fischer > 0 {
                 // No rank excess: the Fischer bound of the projected problem.
                 let fb = pr.sub.fischer(&idx, b, x, iters.fischer, level - shift);
                 nb.tighten(fb, shift, level);
