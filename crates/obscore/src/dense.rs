@@ -118,20 +118,6 @@ pub fn add_gram(w: &mut [f64], d: &[f64], rows: usize, s: usize, alpha: f64) {
     clear_upper_registers();
 }
 
-/// `Y ← L⁻¹ Y` for the columns of `y` (each of length `s`, concatenated), `L` the row-major
-/// lower factor of [`cholesky_logdet`] (its strict upper part is not read): many columns at
-/// once through faer's blocked solve (per column, [`forward_solve`] is the faster one).
-pub(crate) fn forward_solve_columns(l: &[f64], s: usize, y: &mut [f64]) {
-    let n = y.len() / s.max(1);
-    if n == 0 || s == 0 {
-        return;
-    }
-    let lm = MatRef::from_row_major_slice(&l[..s * s], s, s);
-    let ym = MatMut::from_column_major_slice_mut(&mut y[..n * s], s, n);
-    faer::linalg::triangular_solve::solve_lower_triangular_in_place(lm, ym, Par::Seq);
-    clear_upper_registers();
-}
-
 /// `inv = L⁻¹` (row-major, zero above the diagonal) for the row-major lower factor `L` of
 /// [`cholesky_logdet`] (its strict upper part is not read).
 pub(crate) fn lower_inverse(l: &[f64], s: usize, inv: &mut [f64]) {
@@ -274,14 +260,9 @@ mod tests {
         let mut l = m.clone();
         cholesky_logdet(&mut l, s, 0.0).unwrap();
         let y: Vec<f64> = (0..5 * s).map(|i| (i as f64 * 0.11).cos()).collect();
-        let mut fast = y.clone();
-        forward_solve_columns(&l, s, &mut fast);
         let mut slow = y.clone();
         for col in slow.chunks_exact_mut(s) {
             forward_solve(&l, s, col);
-        }
-        for (f, w) in fast.iter().zip(&slow) {
-            assert!((f - w).abs() <= 1e-13 * (1.0 + w.abs()));
         }
         let mut inv = vec![0.0; s * s];
         lower_inverse(&l, s, &mut inv);

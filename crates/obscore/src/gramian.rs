@@ -339,16 +339,7 @@ impl Observer for GramSum {
             self.total_chunk(k0, z, t.len());
             return Ok(());
         }
-        let (nx, ny) = (x.len() / t.len().max(1), y.len() / t.len().max(1));
-        for (c, &tc) in t.iter().enumerate() {
-            self.observe(
-                k0 + c,
-                tc,
-                &x[c * nx..(c + 1) * nx],
-                &y[c * ny..(c + 1) * ny],
-            )?;
-        }
-        Ok(())
+        crate::ode::observe_each(self, k0, t, x, y)
     }
 
     fn observe(&mut self, k: usize, _t: f64, x: &[f64], y: &[f64]) -> Result<()> {

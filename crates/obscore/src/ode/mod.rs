@@ -229,16 +229,7 @@ pub trait Observer: Send {
     /// chunk): `x` and `y` hold one point's arrays after another. Calls [`Observer::observe`]
     /// for each point unless overridden.
     fn observe_chunk(&mut self, k0: usize, t: &[f64], x: &[f64], y: &[f64]) -> Result<()> {
-        let (nx, ny) = (x.len() / t.len().max(1), y.len() / t.len().max(1));
-        for (c, &tc) in t.iter().enumerate() {
-            self.observe(
-                k0 + c,
-                tc,
-                &x[c * nx..(c + 1) * nx],
-                &y[c * ny..(c + 1) * ny],
-            )?;
-        }
-        Ok(())
+        observe_each(self, k0, t, x, y)
     }
 
     fn wants_states(&self) -> bool {
@@ -250,6 +241,27 @@ pub trait Observer: Send {
     fn wants_outputs(&self) -> bool {
         true
     }
+}
+
+/// [`Observer::observe`] for each point of a chunk (what [`Observer::observe_chunk`] does unless
+/// overridden; an override that handles some chunks itself calls it for the others).
+pub fn observe_each<O: Observer + ?Sized>(
+    obs: &mut O,
+    k0: usize,
+    t: &[f64],
+    x: &[f64],
+    y: &[f64],
+) -> Result<()> {
+    let (nx, ny) = (x.len() / t.len().max(1), y.len() / t.len().max(1));
+    for (c, &tc) in t.iter().enumerate() {
+        obs.observe(
+            k0 + c,
+            tc,
+            &x[c * nx..(c + 1) * nx],
+            &y[c * ny..(c + 1) * ny],
+        )?;
+    }
+    Ok(())
 }
 
 /// The least work (lane-state evaluations) for which the blocks of a call run in parallel.

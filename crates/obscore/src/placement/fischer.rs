@@ -44,10 +44,10 @@
 //! halved). Every iterate gives a valid bound; the smallest is returned, so stopping early costs
 //! tightness, never validity.
 
-use super::relax::knapsack_lp;
+use super::relax::knapsack_solve;
 use super::{Problem, RELAX_PIVOT_MIN};
 use crate::dense::{
-    cholesky_in_place, cholesky_logdet, forward_solve, forward_solve_columns, times_columns,
+    cholesky_in_place, cholesky_logdet, forward_solve, lower_inverse, times_columns,
 };
 
 /// A Fischer bound (scaled `log det`) and its linear form for [`super::bound::fixings`]:
@@ -114,7 +114,24 @@ fn block_logdet(y: &[f64], d: usize, q: usize, gram: &mut [f64]) -> f64 {
     }
 }
 
-/// The exact-rank knapsack: an upper bound on `max Σ_{j ∈ T} c_j` over the sets `T` with
+/// Equal ranks `ρ` and unit weights: the number `d / ρ` of members of every full-rank
+/// completion, or `None` when no completion of `n` candidates within the budget `b` has rank d.
+fn full_rank_members(rho: usize, d: usize, n: usize, b: f64) -> Option<usize> {
+    let m = d.checked_div(rho)?;
+    (m * rho == d && m <= n && m as f64 <= b + 1e-9).then_some(m)
+}
+
+/// Puts the `m` largest `c` (ties: the lower index) first in `order` (unsorted among
+/// themselves), the rest after.
+fn select_top(c: &[f64], m: usize, order: &mut Vec<usize>) {
+    order.clear();
+    order.extend(0..c.len());
+    if m < c.len() {
+        order.select_nth_unstable_by(m, |x, y| c[*y].total_cmp(&c[*x]).then(x.cmp(y)));
+    }
+}
+
+/// The exact-rank knapsack: an upper bound/// The exact-rank knapsack: an upper bound on `max Σ_{j ∈ T} c_j` over the sets `T` with
 /// `Σ_{j ∈ T} ρ_j = d` within the budget, as `min_α α d + K(c − α ρ)` (see the module
 /// docstring). Returns (the bound, the `α` that gave it) and the knapsack's solution at that
 /// `α` in `pick` (weights in `[0, 1]`); `−inf` when no set of rank `d` fits.
@@ -136,17 +153,10 @@ pub(super) fn exact_rank_knapsack(
     let uniform = rho.first().is_some_and(|&r0| rho.iter().all(|&r| r == r0));
     if unit && uniform {
         let r0 = rho[0];
-        // every full-rank set has exactly m = d / ρ members
-        let m = d / r0;
-        if r0 == 0 || m * r0 != d || m > n || m as f64 > b + 1e-9 {
+        let Some(m) = full_rank_members(r0, d, n, b) else {
             return (f64::NEG_INFINITY, 0.0);
-        }
-        order.clear();
-        order.extend(0..n);
-        let by = |x: &usize, y: &usize| c[*y].total_cmp(&c[*x]).then(x.cmp(y));
-        if m < n {
-            order.select_nth_unstable_by(m, by);
-        }
+        };
+        select_top(c, m, order);
         let top = &order[..m];
         let sum: f64 = top.iter().map(|&j| c[j]).sum();
         if sum == f64::NEG_INFINITY || sum.is_nan() {
@@ -175,7 +185,7 @@ pub(super) fn exact_rank_knapsack(
         for j in 0..n {
             shifted[j] = c[j] - alpha * rho[j] as f64;
         }
-        let v = knapsack_pick(&shifted, w, unit, b, order, pick);
+        let v = knapsack_solve(&shifted, w, unit, b, order, Some(&mut pick[..]));
         let rank: f64 = (0..n).map(|j| pick[j] * rho[j] as f64).sum();
         (alpha * df + v, df - rank)
     };
@@ -229,30 +239,6 @@ pub(super) fn exact_rank_knapsack(
     (v.min(best.0), best.1)
 }
 
-/// The fractional knapsack of [`knapsack_lp`] with its solution (`pick`, in `[0, 1]`).
-fn knapsack_pick(
-    c: &[f64],
-    w: &[f64],
-    unit: bool,
-    b: f64,
-    order: &mut Vec<usize>,
-    pick: &mut Vec<f64>,
-) -> f64 {
-    let total = knapsack_lp(c, w, unit, b, order);
-    pick.clear();
-    pick.resize(c.len(), 0.0);
-    let mut left = b;
-    for &j in order.iter() {
-        if left <= 0.0 || c[j] <= 0.0 {
-            break;
-        }
-        let take = (left / w[j]).min(1.0);
-        pick[j] = take;
-        left -= take * w[j];
-    }
-    total
-}
-
 impl Problem {
     /// The Fischer bound of the candidates `free` of this problem with budget `b`, nothing
     /// fixed, when every completion has rank at most `s` (the caller checks this: see the
@@ -269,15 +255,8 @@ impl Problem {
     ) -> Option<FischerBound> {
         let d = self.s;
         let n = free.len();
-        let mut m0 = vec![0.0; d * d];
-        for (t, &i) in free.iter().enumerate() {
-            if x[t] != 0.0 {
-                for (a, w) in m0.iter_mut().zip(self.wmat(i)) {
-                    *a += x[t] * w;
-                }
-            }
-        }
-        let mut l = m0;
+        let mut l = vec![0.0; d * d];
+        self.add_weighted(free, x, &mut l);
         let logdet_m0 = cholesky_logdet(&mut l, d, RELAX_PIVOT_MIN)?;
         // Y_j = L⁻¹ G_j (Λ = M0⁻¹ = L⁻ᵀ L⁻¹), columns concatenated.
         let rho: Vec<usize> = free.iter().map(|&i| self.ranks[i]).collect();
@@ -286,11 +265,14 @@ impl Problem {
         for &q in &rho {
             off.push(off.last().unwrap() + q * d);
         }
-        let mut y = Vec::with_capacity(off[n]);
+        let mut gcat = Vec::with_capacity(off[n]);
         for &i in free {
-            y.extend_from_slice(self.factor(i));
+            gcat.extend_from_slice(self.factor(i));
         }
-        forward_solve_columns(&l, d, &mut y);
+        let mut linv = vec![0.0; d * d];
+        lower_inverse(&l, d, &mut linv);
+        let mut y = vec![0.0; off[n]];
+        times_columns(&linv, d, d, &gcat, &mut y);
         let wts: Vec<f64> = free.iter().map(|&i| self.weights[i]).collect();
         let unit = self.unit_weights;
         let qmax = rho.iter().copied().max().unwrap_or(1).max(1);
@@ -321,15 +303,10 @@ impl Problem {
             }
             pick.clear();
             pick.resize(n, 0.0);
-            let m = d / rho[0];
-            if rho[0] == 0 || m * rho[0] != d || m > n || m as f64 > b + 1e-9 {
+            let Some(m) = full_rank_members(rho[0], d, n, b) else {
                 return (f64::NEG_INFINITY, 0.0);
-            }
-            order.clear();
-            order.extend(0..n);
-            if m < n {
-                order.select_nth_unstable_by(m, |x, z| c[*z].total_cmp(&c[*x]).then(x.cmp(z)));
-            }
+            };
+            select_top(c, m, order);
             let mut sum = 0.0;
             for &j in &order[..m] {
                 sum += c[j].ln();

@@ -14,6 +14,21 @@ use crate::dense::{cholesky_logdet, lower_inverse, times_columns, whitened_gram}
 /// first `ceil(b) + 1` entries are sorted (all a walk within the budget reads, even skipping
 /// one candidate).
 pub(super) fn knapsack_lp(c: &[f64], w: &[f64], unit: bool, b: f64, order: &mut Vec<usize>) -> f64 {
+    knapsack_solve(c, w, unit, b, order, None)
+}
+
+/// [`knapsack_lp`] that also writes its solution `v` into `pick` (when given; length of `c`).
+pub(super) fn knapsack_solve(
+    c: &[f64],
+    w: &[f64],
+    unit: bool,
+    b: f64,
+    order: &mut Vec<usize>,
+    mut pick: Option<&mut [f64]>,
+) -> f64 {
+    if let Some(v) = pick.as_deref_mut() {
+        v.fill(0.0);
+    }
     order.clear();
     order.extend(0..c.len());
     if unit {
@@ -41,6 +56,9 @@ pub(super) fn knapsack_lp(c: &[f64], w: &[f64], unit: bool, b: f64, order: &mut 
         let take = (left / w[j]).min(1.0);
         total += take * c[j];
         left -= take * w[j];
+        if let Some(v) = pick.as_deref_mut() {
+            v[j] = take;
+        }
     }
     total
 }
@@ -251,6 +269,17 @@ pub(super) struct Relaxed {
 }
 
 impl Problem {
+    /// `m += Σ_t x_t W_{items[t]}` (the zero weights skipped).
+    pub(super) fn add_weighted(&self, items: &[usize], x: &[f64], m: &mut [f64]) {
+        for (&i, &xt) in items.iter().zip(x) {
+            if xt != 0.0 {
+                for (a, w) in m.iter_mut().zip(self.wmat(i)) {
+                    *a += xt * w;
+                }
+            }
+        }
+    }
+
     /// Approximate node relaxation by a diagonally scaled projected Newton ascent, returning
     /// the smallest concavity bound seen. `prune_below`: stop as soon as the bound is below.
     #[allow(clippy::too_many_arguments)]
@@ -288,13 +317,7 @@ impl Problem {
         let form = |x: &[f64], m: &mut Vec<f64>| {
             m.clear();
             m.extend_from_slice(base);
-            for (t, &i) in free.iter().enumerate() {
-                if x[t] != 0.0 {
-                    for (a, w) in m.iter_mut().zip(p.wmat(i)) {
-                        *a += x[t] * w;
-                    }
-                }
-            }
+            p.add_weighted(free, x, m);
         };
         let mut m = Vec::with_capacity(ss);
         let mut l = Vec::with_capacity(ss);
@@ -333,6 +356,7 @@ impl Problem {
         let mut yv = vec![0.0; n];
         let mut xp = vec![0.0; n];
         let mut dir = vec![0.0; ss];
+        let mut step_x = vec![0.0; n];
         let mut mt = vec![0.0; ss];
         let mut lt = vec![0.0; ss];
         let mut order = Vec::new();
@@ -389,14 +413,10 @@ impl Problem {
                 break;
             }
             dir.iter_mut().for_each(|v| *v = 0.0);
-            for (t, &i) in free.iter().enumerate() {
-                let c = xp[t] - x[t];
-                if c != 0.0 {
-                    for (a, w) in dir.iter_mut().zip(p.wmat(i)) {
-                        *a += c * w;
-                    }
-                }
+            for t in 0..n {
+                step_x[t] = xp[t] - x[t];
             }
+            p.add_weighted(free, &step_x, &mut dir);
             let mut step = 1.0;
             let mut accepted = None;
             for _ in 0..30 {
